@@ -1,0 +1,90 @@
+"""MPS particle operators over half neighbour-pair arrays (thesis 2.2).
+
+Every operator works on a :class:`~mps.neighbours.Pairs` object holding each
+unordered pair once (``i < j``), the offsets ``dx = r_j - r_i``, distances and the
+weights at both radii.  Sums over neighbours are scattered with ``np.bincount``
+to both members of a pair, with the sign the operator's symmetry dictates.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def scatter(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    """``out[k] = sum(values[index == k])`` for 1-D or (M, D) values."""
+    if values.ndim == 1:
+        return np.bincount(index, values, minlength=size)
+    return np.column_stack([np.bincount(index, values[:, d], minlength=size) for d in range(values.shape[1])])
+
+
+def number_density(pairs, size: int, base: np.ndarray | None = None) -> np.ndarray:
+    """``n_i = sum_j w(|r_ij|)`` at the small radius (2-7).  ``base`` adds the constant
+    contribution of rigid wall-wall pairs."""
+    n = scatter(pairs.i, pairs.w_small, size) + scatter(pairs.j, pairs.w_small, size)
+    return n if base is None else n + base
+
+
+def divergence(pairs, velocity: np.ndarray, n0: float, size: int) -> np.ndarray:
+    """``<div u>_i = D/n0 sum (u_j - u_i).r_ij / |r_ij|^2 w_ij`` (2-14); symmetric in i, j."""
+    du = velocity[pairs.j] - velocity[pairs.i]
+    term = np.einsum("md,md->m", du, pairs.dx) / pairs.r2 * pairs.w_small
+    dim = pairs.dx.shape[1]
+    return dim / n0 * (scatter(pairs.i, term, size) + scatter(pairs.j, term, size))
+
+
+def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: int, mask=None) -> np.ndarray:
+    """``<lap f>_i = 2D/(lambda n0) sum (f_j - f_i) w_ij`` (2-15), antisymmetric pair term.
+    ``mask`` (per pair) leaves pairs out (e.g. dummy particles)."""
+    w = pairs.w_lap if mask is None else pairs.w_lap * mask
+    df = field[pairs.j] - field[pairs.i]
+    term = df * (w if df.ndim == 1 else w[:, None])
+    dim = pairs.dx.shape[1]
+    return 2 * dim / (lam * n0_laplacian) * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
+
+
+def asymmetry(pairs, n0: float, size: int) -> np.ndarray:
+    """``F_i = D/n0 sum (r_i - r_j)/|r_ij| w_ij`` (2-18), the free-surface vector."""
+    term = pairs.dx / pairs.r[:, None] * pairs.w_small[:, None]
+    dim = pairs.dx.shape[1]
+    return dim / n0 * (scatter(pairs.j, term, size) - scatter(pairs.i, term, size))
+
+
+# ------------------------------------------------------------------ gradient models, registry ``gradient``
+def _unit_over_r(pairs) -> np.ndarray:
+    return pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+
+
+def gradient_naive(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
+    """``D/n0 sum (P_j - P_i) r_ij/|r_ij|^2 w_ij`` (2-9).  Pairs can attract: unstable."""
+    term = (pressure[pairs.j] - pressure[pairs.i])[:, None] * _unit_over_r(pairs)
+    dim = pairs.dx.shape[1]
+    return dim / n0 * (scatter(pairs.i, term, size) + scatter(pairs.j, term, size))
+
+
+def gradient_koshizuka_1998(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
+    """``D/n0 sum (P_j - Pmin_i) r_ij/|r_ij|^2 w_ij`` (2-10), ``Pmin_i`` the minimum over
+    i and its neighbours: always repulsive, not momentum conserving."""
+    active = pairs.w_small > 0
+    pmin = pressure.copy()
+    np.minimum.at(pmin, pairs.i[active], pressure[pairs.j[active]])
+    np.minimum.at(pmin, pairs.j[active], pressure[pairs.i[active]])
+    e = _unit_over_r(pairs)
+    term_i = (pressure[pairs.j] - pmin[pairs.i])[:, None] * e
+    term_j = (pressure[pairs.i] - pmin[pairs.j])[:, None] * (-e)
+    dim = pairs.dx.shape[1]
+    return dim / n0 * (scatter(pairs.i, term_i, size) + scatter(pairs.j, term_j, size))
+
+
+def gradient_tanaka_masunaga_2010(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
+    """``D/n0 sum (P_j + P_i) r_ij/|r_ij|^2 w_ij`` (2-11): repulsive and momentum
+    conserving (Tanaka & Masunaga 2010); MLParticle-SJTU's choice."""
+    term = (pressure[pairs.j] + pressure[pairs.i])[:, None] * _unit_over_r(pairs)
+    dim = pairs.dx.shape[1]
+    return dim / n0 * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
+
+
+GRADIENTS = {
+    "naive": gradient_naive,
+    "koshizuka-1998": gradient_koshizuka_1998,
+    "tanaka-masunaga-2010": gradient_tanaka_masunaga_2010,
+}

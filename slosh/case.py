@@ -1,0 +1,583 @@
+"""The case file: one TOML description of a sloshing scene that drives every method.
+
+A case is parsed into a tree of frozen dataclasses.  Every key is checked when the
+file is loaded: unknown keys, wrong types, values out of range and unknown variant
+names are refused with a :class:`~slosh.errors.CaseError` naming the key, the value
+and what is allowed, before any work starts.
+
+Coordinates are in the tank frame: ``x`` along the length from the left wall,
+``y`` up from the bottom, ``z`` across the width (3D only).  Units are SI
+(m, s, kg, rad).  See ``README.md`` for the full list of keys.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import CaseError
+
+CASES_DIR = Path(__file__).resolve().parent.parent / "cases"
+
+MOTION_KINDS = ("none", "surge", "sway", "heave", "roll", "pitch", "combined", "table")
+BAFFLE_ORIENTATIONS = ("bottom", "roof", "horizontal")
+CHAMFER_CORNERS = ("bottom-left", "bottom-right", "top-left", "top-right")
+INITIAL_SURFACES = ("flat", "cosine", "tilt")
+
+
+# --------------------------------------------------------------------------- sections
+@dataclass(frozen=True)
+class Baffle:
+    """A thin plate.  ``bottom``: vertical from the bottom at ``x = position`` with
+    height ``size``; ``roof``: hanging from the roof; ``horizontal``: at
+    ``y = position`` from ``x = start`` to ``start + size``."""
+
+    orientation: str
+    position: float
+    size: float
+    start: float = 0.0
+    thickness: float = 0.0
+
+
+@dataclass(frozen=True)
+class Chamfer:
+    """A 45-degree-or-other corner cut of a prismatic section (used by the
+    potential-flow reference): ``horizontal`` and ``vertical`` legs in m."""
+
+    corner: str
+    horizontal: float
+    vertical: float
+
+
+@dataclass(frozen=True)
+class Tank:
+    length: float
+    height: float
+    width: float = 0.1
+    dimension: int = 2
+    baffles: tuple[Baffle, ...] = ()
+    chamfers: tuple[Chamfer, ...] = ()
+
+
+@dataclass(frozen=True)
+class LiquidColumn:
+    """A dam-break column standing against the left wall."""
+
+    width: float
+    height: float
+
+
+@dataclass(frozen=True)
+class Liquid:
+    fill_ratio: float | None = None
+    depth: float | None = None
+    density: float = 1000.0
+    viscosity: float = 1.0e-6
+    gravity: float = 9.81
+    column: LiquidColumn | None = None
+
+    @property
+    def is_column(self) -> bool:
+        return self.column is not None
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial free surface: ``flat``, ``cosine`` (``amplitude cos(pi x / L)``, the
+    first antisymmetric mode) or ``tilt`` (a plane, ``amplitude`` at the walls)."""
+
+    surface: str = "flat"
+    amplitude: float = 0.0
+
+
+@dataclass(frozen=True)
+class MotionComponent:
+    """One harmonic degree of freedom: ``amplitude sin(omega t + phase)``."""
+
+    kind: str
+    amplitude: float
+    period: float
+    phase: float = 0.0
+
+
+@dataclass(frozen=True)
+class Motion:
+    kind: str = "none"
+    amplitude: float = 0.0
+    period: float | None = None
+    period_ratio: float | None = None
+    phase: float = 0.0
+    pivot: tuple[float, ...] | None = None
+    ramp: float = 0.0
+    file: str | None = None
+    components: tuple[MotionComponent, ...] = ()
+
+
+@dataclass(frozen=True)
+class Probe:
+    name: str
+    x: float
+    y: float
+    z: float | None = None
+
+
+@dataclass(frozen=True)
+class Gauge:
+    name: str
+    x: float
+    z: float | None = None
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    duration: float
+    probe_interval: float = 0.0
+    frame_interval: float = 0.05
+    checkpoint_interval: float = 0.5
+
+
+@dataclass(frozen=True)
+class MpsConfig:
+    spacing: float = 0.01
+    weight: str = "zhang-wan-2011"
+    gradient: str = "tanaka-masunaga-2010"
+    free_surface: str = "combined"
+    ppe_source: str = "mixed"
+    pressure_solver: str = "amg-cg"
+    gamma: float = 0.01
+    beta: float = 0.97
+    beta_low: float = 0.8
+    alpha_ratio: float = 0.9
+    re_number_density: float = 2.1
+    re_laplacian: float = 4.01
+    courant: float = 0.2
+    dt: float = 0.0
+    dt_max: float = 2.0e-3
+    collision: bool = True
+    collision_distance: float = 0.5
+    collision_restitution: float = 0.2
+    compressibility: float = 0.0
+    solver_tolerance: float = 1.0e-8
+    solver_max_iterations: int = 500
+
+
+@dataclass(frozen=True)
+class VofConfig:
+    cell_size: float | None = None
+    max_co: float = 0.5
+    max_alpha_co: float = 0.5
+    max_dt: float = 1.0e-3
+    air_density: float = 1.2
+    air_viscosity: float = 1.5e-5
+    surface_tension: float = 0.0
+    grading: float = 1.0
+    n_processes: int = 1
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    tank: Tank
+    liquid: Liquid
+    motion: Motion
+    run: RunConfig
+    mps: MpsConfig = MpsConfig()
+    vof: VofConfig = VofConfig()
+    initial: Initial = Initial()
+    probes: tuple[Probe, ...] = ()
+    gauges: tuple[Gauge, ...] = ()
+    description: str = ""
+    reference: str | None = None
+    source: str | None = field(default=None, compare=False)
+
+    # ---- derived quantities
+    @property
+    def dimension(self) -> int:
+        return self.tank.dimension
+
+    @property
+    def depth(self) -> float:
+        """Still-water depth (for a dam break: the column height)."""
+        if self.liquid.column is not None:
+            return self.liquid.column.height
+        if self.liquid.depth is not None:
+            return self.liquid.depth
+        return self.liquid.fill_ratio * self.tank.height
+
+    @property
+    def pivot(self) -> tuple[float, ...]:
+        """Rotation centre in the tank frame (default: centre of the bottom)."""
+        if self.motion.pivot is not None:
+            return tuple(self.motion.pivot)
+        if self.dimension == 2:
+            return (self.tank.length / 2, 0.0)
+        return (self.tank.length / 2, 0.0, self.tank.width / 2)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved case as plain data (for manifests and for rewriting TOML)."""
+        return _strip_none(dataclasses.asdict(self))
+
+
+# --------------------------------------------------------------------------- natural period
+def first_natural_period(tank: Tank, depth: float, gravity: float, across: bool = False) -> float:
+    """First natural period of the sloshing mode excited along the tank length
+    (``across=True``: along the width), from linear potential flow.
+
+    Rectangular tanks without baffles use the closed form of Faltinsen (1978),
+    ``omega^2 = g k tanh(k h)`` with ``k = pi / L`` (thesis 2-26).  Baffled or
+    chamfered sections are delegated to the finite-element solver of
+    :mod:`reference.modes` when it is available.
+    """
+    length = tank.width if across else tank.length
+    if (tank.baffles or tank.chamfers) and not across:
+        try:
+            from reference.modes import first_period  # noqa: PLC0415  (optional module)
+        except ImportError:
+            pass
+        else:
+            return first_period(tank, depth, gravity)
+    k = math.pi / length
+    return 2 * math.pi / math.sqrt(gravity * k * math.tanh(k * depth))
+
+
+# --------------------------------------------------------------------------- loading
+def case_path(name_or_path: str | Path) -> Path:
+    """Resolve a case given by name (``spheric10-roof``) or by path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return p
+    candidate = CASES_DIR / f"{name_or_path}.toml"
+    if candidate.exists():
+        return candidate
+    if p.exists():
+        return p
+    raise CaseError("case", str(name_or_path), "no such file, and no shipped case of that name; "
+                    f"shipped cases: {', '.join(list_cases())}")
+
+
+def list_cases() -> list[str]:
+    return sorted(p.stem for p in CASES_DIR.glob("*.toml"))
+
+
+def load_case(name_or_path: str | Path, overrides: list[str] | dict | None = None) -> Case:
+    """Load, override (``["mps.spacing=0.01", ...]``), validate and freeze a case."""
+    path = case_path(name_or_path)
+    with open(path, "rb") as fh:
+        try:
+            data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise CaseError("case", str(path), f"not valid TOML ({exc})") from exc
+    data.setdefault("name", path.stem)
+    apply_overrides(data, overrides or [])
+    return case_from_dict(data, base_dir=path.parent, source=str(path))
+
+
+def parse_value(text: str) -> Any:
+    """An override's value, read as TOML when possible (``0.01``, ``true``, ``[1, 2]``)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str] | dict) -> None:
+    """Set dotted keys in the raw case dict: ``mps.spacing=0.01``."""
+    items = overrides.items() if isinstance(overrides, dict) else [_split_override(o) for o in overrides]
+    for key, value in items:
+        if isinstance(value, str):
+            value = parse_value(value)
+        node = data
+        parts = key.split(".")
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise CaseError(key, value, f"'{part}' is not a table, so it has no sub-keys")
+        node[parts[-1]] = value
+
+
+def _split_override(text: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise CaseError("--set", text, "expected KEY=VALUE, e.g. mps.spacing=0.01")
+    key, value = text.split("=", 1)
+    return key.strip(), value.strip()
+
+
+def case_from_dict(data: dict, base_dir: Path | None = None, source: str | None = None) -> Case:
+    """Build and validate a :class:`Case` from raw TOML data."""
+    data = dict(data)
+    _check_keys("", data, {f.name for f in dataclasses.fields(Case)} - {"source"})
+    for required in ("tank", "liquid", "run"):
+        if required not in data:
+            raise CaseError(required, None, f"the [{required}] table is required")
+    tank = _build_tank(data["tank"])
+    liquid = _build(Liquid, data["liquid"], "liquid", nested={"column": LiquidColumn})
+    run = _build(RunConfig, data["run"], "run")
+    mps = _build(MpsConfig, data.get("mps", {}), "mps")
+    vof = _build(VofConfig, data.get("vof", {}), "vof")
+    initial = _build(Initial, data.get("initial", {}), "initial")
+    probes = tuple(_build(Probe, p, f"probes[{k}]") for k, p in enumerate(data.get("probes", [])))
+    gauges = tuple(_build(Gauge, g, f"gauges[{k}]") for k, g in enumerate(data.get("gauges", [])))
+    _validate_liquid(liquid, tank)
+    motion = _build_motion(data.get("motion", {}), tank, liquid, base_dir)
+    case = Case(name=str(data.get("name", "case")), tank=tank, liquid=liquid, motion=motion, run=run,
+                mps=mps, vof=vof, initial=initial, probes=probes, gauges=gauges,
+                description=str(data.get("description", "")), reference=data.get("reference"),
+                source=source)
+    validate(case)
+    return case
+
+
+def _check_keys(prefix: str, data: dict, allowed: set[str]) -> None:
+    if not isinstance(data, dict):
+        raise CaseError(prefix.rstrip(".") or "case", data, "expected a table")
+    for key in data:
+        if key not in allowed:
+            raise CaseError(f"{prefix}{key}", data[key], f"unknown key; allowed keys: {', '.join(sorted(allowed))}")
+
+
+def _coerce(key: str, value, annotation: str):
+    """Check and convert one scalar against the field's annotation string."""
+    ann = annotation.replace(" | None", "")
+    if "tuple[float" in ann:
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) for v in value):
+            raise CaseError(key, value, "expected a list of numbers")
+        return tuple(float(v) for v in value)
+    if ann == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CaseError(key, value, "expected a number")
+        if not math.isfinite(value):
+            raise CaseError(key, value, "expected a finite number")
+        return float(value)
+    if ann == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CaseError(key, value, "expected an integer")
+        return value
+    if ann == "bool":
+        if not isinstance(value, bool):
+            raise CaseError(key, value, "expected true or false")
+        return value
+    if ann == "str":
+        if not isinstance(value, str):
+            raise CaseError(key, value, "expected a string")
+        return value
+    return value
+
+
+def _build(cls, data: dict, prefix: str, nested: dict | None = None):
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    _check_keys(f"{prefix}.", data, set(fields))
+    kwargs = {}
+    for name, value in data.items():
+        if nested and name in nested:
+            kwargs[name] = _build(nested[name], value, f"{prefix}.{name}")
+        else:
+            kwargs[name] = _coerce(f"{prefix}.{name}", value, str(fields[name].type))
+    missing = [n for n, f in fields.items() if n not in kwargs
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise CaseError(f"{prefix}.{missing[0]}", None, "this key is required")
+    return cls(**kwargs)
+
+
+def _build_tank(data: dict) -> Tank:
+    data = dict(data)
+    baffles = tuple(_build(Baffle, b, f"tank.baffles[{k}]") for k, b in enumerate(data.pop("baffles", [])))
+    chamfers = tuple(_build(Chamfer, c, f"tank.chamfers[{k}]") for k, c in enumerate(data.pop("chamfers", [])))
+    tank = _build(Tank, data, "tank")
+    return dataclasses.replace(tank, baffles=baffles, chamfers=chamfers)
+
+
+def _build_motion(data: dict, tank: Tank, liquid: Liquid, base_dir: Path | None) -> Motion:
+    data = dict(data)
+    comps = data.pop("components", [])
+    motion = _build(Motion, data, "motion")
+    if motion.kind not in MOTION_KINDS:
+        raise CaseError("motion.kind", motion.kind, f"allowed: {', '.join(MOTION_KINDS)}")
+    depth = liquid.column.height if liquid.column else (liquid.depth or (liquid.fill_ratio or 0) * tank.height)
+
+    def resolve_period(prefix, kind, period, ratio):
+        if (period is None) == (ratio is None):
+            raise CaseError(f"{prefix}.period", period, "give exactly one of period and period_ratio")
+        if period is not None:
+            if period <= 0:
+                raise CaseError(f"{prefix}.period", period, "must be > 0 s")
+            return period
+        if ratio <= 0:
+            raise CaseError(f"{prefix}.period_ratio", ratio, "must be > 0")
+        across = kind in ("sway", "pitch")
+        return ratio * first_natural_period(tank, depth, liquid.gravity, across=across)
+
+    kwargs: dict[str, Any] = {}
+    if motion.kind in ("surge", "sway", "heave", "roll", "pitch"):
+        kwargs["period"] = resolve_period("motion", motion.kind, motion.period, motion.period_ratio)
+    if motion.kind == "combined":
+        if not comps:
+            raise CaseError("motion.components", comps, "combined motion needs at least one [[motion.components]]")
+        built = []
+        for k, c in enumerate(comps):
+            c = dict(c)
+            ratio = c.pop("period_ratio", None)
+            if ratio is not None:
+                c["period"] = resolve_period(f"motion.components[{k}]", c.get("kind"), None, _coerce(
+                    f"motion.components[{k}].period_ratio", ratio, "float"))
+            comp = _build(MotionComponent, c, f"motion.components[{k}]")
+            if comp.kind not in ("surge", "sway", "heave", "roll", "pitch"):
+                raise CaseError(f"motion.components[{k}].kind", comp.kind, "allowed: surge, sway, heave, roll, pitch")
+            if comp.period <= 0:
+                raise CaseError(f"motion.components[{k}].period", comp.period, "must be > 0 s")
+            built.append(comp)
+        kwargs["components"] = tuple(built)
+    elif comps:
+        raise CaseError("motion.components", comps, "only allowed with kind = 'combined'")
+    if motion.kind == "table":
+        kwargs["file"] = _check_table_file(motion.file, base_dir)
+    if motion.ramp < 0:
+        raise CaseError("motion.ramp", motion.ramp, "must be >= 0 (periods of smooth start)")
+    if motion.pivot is not None and len(motion.pivot) != tank.dimension:
+        raise CaseError("motion.pivot", list(motion.pivot), f"expected {tank.dimension} coordinates")
+    return dataclasses.replace(motion, **kwargs)
+
+
+def _check_table_file(file: str | None, base_dir: Path | None) -> str:
+    if not file:
+        raise CaseError("motion.file", file, "a table motion needs a file (CSV with header t,surge,heave,...)")
+    path = Path(file)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    if not path.exists():
+        raise CaseError("motion.file", file, f"file not found (looked at {path})")
+    from .motion import read_motion_table  # noqa: PLC0415  (avoid an import cycle)
+    read_motion_table(path)  # raises CaseError when unsorted or malformed
+    return str(path.resolve())
+
+
+def _validate_liquid(liquid: Liquid, tank: Tank) -> None:
+    given = [k for k in ("fill_ratio", "depth", "column") if getattr(liquid, k) is not None]
+    if len(given) != 1:
+        raise CaseError("liquid", given, "give exactly one of fill_ratio, depth and column")
+    if liquid.fill_ratio is not None and not 0 < liquid.fill_ratio < 1:
+        raise CaseError("liquid.fill_ratio", liquid.fill_ratio, "must lie in (0, 1)")
+    if liquid.depth is not None and not 0 < liquid.depth < tank.height:
+        raise CaseError("liquid.depth", liquid.depth, f"must lie in (0, tank.height = {tank.height})")
+    if liquid.column is not None:
+        c = liquid.column
+        if not (0 < c.width <= tank.length and 0 < c.height < tank.height):
+            raise CaseError("liquid.column", dataclasses.asdict(c),
+                            f"width in (0, {tank.length}] and height in (0, {tank.height}) m")
+    for key in ("density", "viscosity", "gravity"):
+        if getattr(liquid, key) <= 0:
+            raise CaseError(f"liquid.{key}", getattr(liquid, key), "must be > 0")
+
+
+def validate(case: Case) -> None:
+    """Cross-field checks that need the whole case."""
+    tank = case.tank
+    if tank.dimension not in (2, 3):
+        raise CaseError("tank.dimension", tank.dimension, "allowed: 2, 3")
+    for key in ("length", "height", "width"):
+        if getattr(tank, key) <= 0:
+            raise CaseError(f"tank.{key}", getattr(tank, key), "must be > 0 m")
+    if tank.dimension == 2 and case.motion.kind in ("sway", "pitch"):
+        raise CaseError("motion.kind", case.motion.kind, "sway and pitch act across the width: use tank.dimension = 3")
+    for k, b in enumerate(tank.baffles):
+        _validate_baffle(f"tank.baffles[{k}]", b, tank)
+    for k, c in enumerate(tank.chamfers):
+        if c.corner not in CHAMFER_CORNERS:
+            raise CaseError(f"tank.chamfers[{k}].corner", c.corner, f"allowed: {', '.join(CHAMFER_CORNERS)}")
+        if not (0 < c.horizontal < tank.length / 2 and 0 < c.vertical < tank.height):
+            raise CaseError(f"tank.chamfers[{k}]", dataclasses.asdict(c), "legs must be > 0 and inside the tank")
+    if case.initial.surface not in INITIAL_SURFACES:
+        raise CaseError("initial.surface", case.initial.surface, f"allowed: {', '.join(INITIAL_SURFACES)}")
+    if abs(case.initial.amplitude) >= min(case.depth, tank.height - case.depth):
+        raise CaseError("initial.amplitude", case.initial.amplitude, "must be smaller than the depth and the ullage")
+    _validate_run(case.run)
+    _validate_mps(case)
+    names = [p.name for p in case.probes] + [g.name for g in case.gauges]
+    if len(set(names)) != len(names):
+        raise CaseError("probes/gauges.name", names, "names must be unique")
+    for k, p in enumerate(case.probes):
+        _validate_probe(f"probes[{k}]", p, case)
+    for k, g in enumerate(case.gauges):
+        _validate_gauge(f"gauges[{k}]", g, case)
+
+
+def _validate_baffle(prefix: str, b: Baffle, tank: Tank) -> None:
+    if b.orientation not in BAFFLE_ORIENTATIONS:
+        raise CaseError(f"{prefix}.orientation", b.orientation, f"allowed: {', '.join(BAFFLE_ORIENTATIONS)}")
+    if b.thickness < 0 or b.size <= 0:
+        raise CaseError(f"{prefix}.size", b.size, "size must be > 0 and thickness >= 0")
+    if b.orientation in ("bottom", "roof"):
+        if not 0 < b.position < tank.length:
+            raise CaseError(f"{prefix}.position", b.position, f"x of a vertical baffle must lie in (0, {tank.length}) m")
+        if b.size >= tank.height:
+            raise CaseError(f"{prefix}.size", b.size, f"a vertical baffle must be shorter than the tank height {tank.height} m")
+    else:
+        if not 0 < b.position < tank.height:
+            raise CaseError(f"{prefix}.position", b.position, f"y of a horizontal baffle must lie in (0, {tank.height}) m")
+        if b.start < 0 or b.start + b.size > tank.length + 1e-12:
+            raise CaseError(f"{prefix}.start", b.start, f"the plate [start, start + size] must lie in [0, {tank.length}] m")
+
+
+def _validate_run(run: RunConfig) -> None:
+    if run.duration <= 0:
+        raise CaseError("run.duration", run.duration, "must be > 0 s")
+    for key in ("probe_interval", "frame_interval", "checkpoint_interval"):
+        if getattr(run, key) < 0:
+            raise CaseError(f"run.{key}", getattr(run, key), "must be >= 0 s (0 = every step / never)")
+
+
+def _validate_mps(case: Case) -> None:
+    from mps.variants import REGISTRIES, PRESSURE_SOLVERS  # noqa: PLC0415
+    m = case.mps
+    for key, registry in REGISTRIES.items():
+        name = getattr(m, key)
+        if name not in registry:
+            raise CaseError(f"mps.{key}", name, f"unknown variant; valid names: {', '.join(registry)}")
+    if m.pressure_solver not in PRESSURE_SOLVERS:
+        raise CaseError("mps.pressure_solver", m.pressure_solver, f"valid names: {', '.join(PRESSURE_SOLVERS)}")
+    if m.spacing <= 0:
+        raise CaseError("mps.spacing", m.spacing, "must be > 0 m")
+    smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
+    if smallest / m.spacing < 8:
+        raise CaseError("mps.spacing", m.spacing, f"too coarse: the liquid depth {smallest:g} m needs at least 8 "
+                        f"particles, i.e. spacing <= {smallest / 8:.4g} m")
+    checks = {"gamma": (0.0, 1.0), "beta": (0.5, 1.0), "beta_low": (0.3, 1.0), "alpha_ratio": (0.1, 2.0),
+              "courant": (0.0, 1.0), "collision_distance": (0.0, 1.0), "collision_restitution": (0.0, 1.0)}
+    for key, (lo, hi) in checks.items():
+        v = getattr(m, key)
+        if not lo <= v <= hi:
+            raise CaseError(f"mps.{key}", v, f"must lie in [{lo}, {hi}]")
+    if m.beta_low > m.beta:
+        raise CaseError("mps.beta_low", m.beta_low, f"must not exceed mps.beta = {m.beta}")
+    if not 1.0 < m.re_number_density <= m.re_laplacian <= 6.0:
+        raise CaseError("mps.re_laplacian", m.re_laplacian, "need 1 < re_number_density <= re_laplacian <= 6 (in spacings)")
+    if m.dt < 0 or m.dt_max <= 0 or m.solver_tolerance <= 0 or m.compressibility < 0:
+        raise CaseError("mps.dt", m.dt, "dt >= 0 (0 = adaptive), dt_max > 0, solver_tolerance > 0, compressibility >= 0")
+
+
+def _validate_probe(prefix: str, p: Probe, case: Case) -> None:
+    from .geometry import distance_to_walls  # noqa: PLC0415
+    point = (p.x, p.y) if case.dimension == 2 else (p.x, p.y, p.z if p.z is not None else case.tank.width / 2)
+    d = distance_to_walls(case.tank, point)
+    tol = max(1e-6, 1e-3 * case.tank.length)
+    if d > tol:
+        raise CaseError(prefix, {"name": p.name, "x": p.x, "y": p.y},
+                        f"a probe must lie on a wall or baffle face (it is {d:.4g} m from the nearest, tolerance {tol:.2g} m)")
+
+
+def _validate_gauge(prefix: str, g: Gauge, case: Case) -> None:
+    if not 0 < g.x < case.tank.length:
+        raise CaseError(f"{prefix}.x", g.x, f"must lie inside the tank, in (0, {case.tank.length}) m")
+    if case.dimension == 3 and g.z is not None and not 0 < g.z < case.tank.width:
+        raise CaseError(f"{prefix}.z", g.z, f"must lie inside the tank, in (0, {case.tank.width}) m")
+
+
+def _strip_none(obj):
+    if isinstance(obj, dict):
+        return {k: _strip_none(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, (list, tuple)):
+        return [_strip_none(v) for v in obj]
+    return obj
