@@ -1,0 +1,248 @@
+"""Experimental (and published numerical) data, in SI units, by id.
+
+A case names its data as ``reference = "experiment:ID"``; :func:`resolve` turns that
+string into an :class:`Experiment`: the citation, the case it belongs to, and its
+series as arrays in SI units (s, m, Pa), each with the file it came from and that
+file's source header.  The files under ``reference/data/`` are verbatim copies of
+``shared/data/`` (see ``reference/data/README.md``); nothing is rescaled on disk.
+
+Conversions done here, all stated in each series' ``note``:
+
+- dam-break surge fronts are published as ``T = t sqrt(2 g / a)`` and ``Z / a`` with
+  ``a`` the initial column width: ``t = T / sqrt(2 g / a)``, ``Z = (Z / a) a`` with the
+  case's ``a`` and ``g = 9.81`` m/s^2;
+- Koshizuka & Oka profiles are in cm: ``x, z = 0.01 x_cm, 0.01 z_cm``;
+- Akyildiz & Unal pressures are in kPa: ``p = 1000 p_kPa``;
+- Zhou et al. series start at about 3.3 s, not at the release: each is re-zeroed at
+  its first row, as OpenMps does (an assumption, marked as such);
+- the SPHERIC Test 10 envelope (max/min pairs of ~5 ms windows) is split into its
+  upper (``x``, ``y``) and lower (``lower_x``, ``lower_y``) envelopes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+GRAVITY = 9.81  # m/s^2, used to give the non-dimensional dam-break times a unit
+
+
+@dataclass(frozen=True)
+class Series:
+    """One measured (or published) curve.
+
+    ``quantity`` is ``pressure`` (``y`` in Pa at probe ``target``), ``gauge`` (liquid
+    height in m at gauge ``target``), ``surge_front`` (front position in m from the
+    upstream wall) or ``profile`` (``x`` is the position in m, ``y`` the height in m,
+    at time ``instant_s``).  For the others ``x`` is the time in s.  ``kind`` is
+    ``experiment``, ``numerical`` or ``unstated`` (the source does not say)."""
+
+    name: str
+    quantity: str
+    x: np.ndarray
+    y: np.ndarray
+    x_unit: str
+    y_unit: str
+    kind: str
+    label: str
+    file: str
+    header: tuple[str, ...] = ()
+    target: str | None = None
+    instant_s: float | None = None
+    lower_x: np.ndarray | None = None
+    lower_y: np.ndarray | None = None
+    note: str = ""
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.x
+
+    @property
+    def is_envelope(self) -> bool:
+        return self.lower_y is not None
+
+
+@dataclass(frozen=True)
+class Experiment:
+    id: str
+    case: str | None
+    title: str
+    citation: str
+    doi: str | None
+    series: dict[str, Series] = field(default_factory=dict)
+
+    def for_probe(self, name: str) -> list[Series]:
+        return [s for s in self.series.values() if s.quantity == "pressure" and s.target == name]
+
+    def for_gauge(self, name: str) -> list[Series]:
+        return [s for s in self.series.values() if s.quantity == "gauge" and s.target == name]
+
+    def of(self, quantity: str, kind: str | None = None) -> list[Series]:
+        return [s for s in self.series.values() if s.quantity == quantity and (kind is None or s.kind == kind)]
+
+
+# --------------------------------------------------------------------------- reading
+def read_data_file(relative: str) -> tuple[np.ndarray, tuple[str, ...], list[str]]:
+    """A data file's two numeric columns, its header lines (without ``# ``) and the
+    column names (the last header line)."""
+    path = DATA_DIR / relative
+    lines = path.read_text().splitlines()
+    header = tuple(line[1:].strip() for line in lines if line.startswith("#"))
+    delimiter = "\t" if path.suffix == ".tsv" else ","
+    names = [n.strip() for n in header[-1].split(delimiter)] if header else []
+    data = np.loadtxt(path, comments="#", delimiter=delimiter, ndmin=2)
+    return data, header, names
+
+
+def _series(relative, name, quantity, kind, label, x_scale=1.0, y_scale=1.0, **extra) -> Series:
+    data, header, _ = read_data_file(relative)
+    return Series(name=name, quantity=quantity, x=data[:, 0] * x_scale, y=data[:, 1] * y_scale,
+                  x_unit=extra.pop("x_unit", "s"), y_unit=extra.pop("y_unit", "m"), kind=kind, label=label,
+                  file=relative, header=header, **extra)
+
+
+def split_envelope(t: np.ndarray, p: np.ndarray):
+    """Upper and lower envelope of max/min pairs (rows 0-1, 2-3, ...): in each pair the
+    larger value goes to the upper, the smaller to the lower envelope (robust to the
+    pairs whose order is swapped); an unpaired last row goes to both."""
+    n = len(p) // 2 * 2
+    tp, pp = t[:n].reshape(-1, 2), p[:n].reshape(-1, 2)
+    hi = pp.argmax(axis=1)
+    rows = np.arange(len(pp))
+    upper_t, upper_p = tp[rows, hi], pp[rows, hi]
+    lower_t, lower_p = tp[rows, 1 - hi], pp[rows, 1 - hi]
+    if len(p) % 2:
+        upper_t, upper_p = np.append(upper_t, t[-1]), np.append(upper_p, p[-1])
+        lower_t, lower_p = np.append(lower_t, t[-1]), np.append(lower_p, p[-1])
+    return upper_t, upper_p, lower_t, lower_p
+
+
+# --------------------------------------------------------------------------- loaders
+def _spheric10_lateral_water() -> dict[str, Series]:
+    relative = "spheric10_lateral_water_pressure_envelope.tsv"
+    data, header, _ = read_data_file(relative)
+    ut, up, lt, lp = split_envelope(data[:, 0], data[:, 1])
+    return {"sensor1": Series(
+        name="sensor1", quantity="pressure", x=ut, y=up, x_unit="s", y_unit="Pa", kind="experiment",
+        label="SPHERIC Test 10 experiment (envelope)", file=relative, header=header, target="sensor1",
+        lower_x=lt, lower_y=lp,
+        note="max/min envelope of ~5 ms windows; x, y: window maxima; lower_x, lower_y: minima")}
+
+
+def _surge_fronts(files: dict[str, tuple[str, str, str]], width: float) -> dict[str, Series]:
+    """Surge fronts published as (t sqrt(2g/a), Z/a); returned in s and m."""
+    time_scale = 1.0 / math.sqrt(2 * GRAVITY / width)
+    note = f"t = T / sqrt(2 g / a), Z = (Z/a) a with a = {width} m, g = {GRAVITY} m/s^2"
+    return {name: _series(rel, name, "surge_front", kind, label, time_scale, width, note=note)
+            for name, (rel, kind, label) in files.items()}
+
+
+def _martin_moyce() -> dict[str, Series]:
+    return _surge_fronts({
+        "surge_front": ("dambreak/pysph_martin_moyce1952_fig3_a2.25in_surge_front.csv", "experiment",
+                        "Martin & Moyce 1952 (PySPH digitisation of Fig. 3)"),
+        "surge_front_openmps": ("dambreak/openmps_martin_moyce1952_a2.25in_surge_front.csv", "experiment",
+                                "Martin & Moyce 1952 (OpenMps digitisation)"),
+    }, width=0.05715)
+
+
+def _koshizuka_oka() -> dict[str, Series]:
+    out = _surge_fronts({
+        "surge_front": ("dambreak/pysph_koshizuka_oka1996_experiment_surge_front.csv", "experiment",
+                        "experiment in Koshizuka & Oka 1996 (PySPH digitisation)"),
+        "surge_front_openmps": ("dambreak/openmps_koshizuka_etal1995_experiment_surge_front.csv", "experiment",
+                                "experiment of Koshizuka et al. 1995 (OpenMps digitisation)"),
+        "surge_front_mps": ("dambreak/pysph_koshizuka_oka1996_mps_surge_front.csv", "numerical",
+                            "MPS of Koshizuka & Oka 1996 (PySPH digitisation)"),
+        "surge_front_mps_openmps": ("dambreak/openmps_koshizuka_oka1996_mps_surge_front.csv", "numerical",
+                                    "MPS of Koshizuka & Oka 1996 (OpenMps digitisation)"),
+    }, width=0.146)
+    for k in range(1, 11):
+        instant = k / 10
+        rel = f"koshizuka_oka1996_shape/t{instant:.1f}s.csv"
+        name = f"profile_t{instant:.1f}s"
+        out[name] = _series(rel, name, "profile", "unstated", f"Koshizuka & Oka 1996 surface, t = {instant:.1f} s",
+                            0.01, 0.01, x_unit="m", instant_s=instant,
+                            note="x, z converted from cm; the source does not say whether experiment or MPS")
+    return out
+
+
+def _zhou() -> dict[str, Series]:
+    note = "time re-zeroed at the first row of each series (as OpenMps does; the release time is not given)"
+    out = {}
+    for name, quantity, unit, target in (("h1", "gauge", "m", "H1"), ("h2", "gauge", "m", "H2"),
+                                         ("p2", "pressure", "Pa", "P2")):
+        s = _series(f"dambreak/openmps_zhou1999_exp_{name}.csv", name, quantity, "experiment",
+                    f"Zhou et al. 1999 {target}", y_unit=unit, target=target, note=note)
+        out[name] = Series(**{**s.__dict__, "x": s.x - s.x[0]})
+    return out
+
+
+def _akyildiz_unal() -> dict[str, Series]:
+    return {f"probe{n}": _series(f"sloshing_literature/pysph_akyildiz_unal2006_fig5_pressure_probe{n}.csv",
+                                 f"probe{n}", "pressure", "experiment", f"Akyildiz & Unal 2006, transducer {n}",
+                                 y_scale=1000.0, y_unit="Pa", target=f"probe{n}", note="converted from kPa")
+            for n in (2, 8)}
+
+
+@dataclass(frozen=True)
+class _Entry:
+    case: str | None
+    title: str
+    citation: str
+    doi: str | None
+    loader: Callable[[], dict[str, Series]]
+
+
+REGISTRY: dict[str, _Entry] = {
+    "spheric10-lateral-water": _Entry(
+        "spheric10-lateral-water", "SPHERIC Test 10, water, low filling, lateral sensor 1",
+        "A. Souto-Iglesias, E. Botia-Vera, SPHERIC Validation Test 10 'Wave impact problem' (CEHINAV-UPM); "
+        "A. Souto-Iglesias et al. (2011), Ocean Eng. 38, 1823-1830", "10.1016/j.oceaneng.2011.09.008",
+        _spheric10_lateral_water),
+    "martin-moyce-1952-a2.25in": _Entry(
+        "dambreak-martin-moyce", "Collapse of a water column, a = 2.25 in, n^2 = 2",
+        "J. C. Martin, W. J. Moyce (1952), Phil. Trans. R. Soc. Lond. A 244, 312-324", "10.1098/rsta.1952.0007",
+        _martin_moyce),
+    "koshizuka-oka-1996": _Entry(
+        "dambreak-koshizuka-oka", "Dam break, L = 0.146 m, column 2L high, tank 4L",
+        "S. Koshizuka, Y. Oka (1996), Nucl. Sci. Eng. 123, 421-434; experiment of S. Koshizuka, H. Tamako, "
+        "Y. Oka (1995), Comput. Fluid Dyn. J. 4(1), 29-46", "10.13182/NSE96-A24205", _koshizuka_oka),
+    "zhou-1999": _Entry(
+        None, "MARIN dam break, H = 0.6 m (no shipped case)",
+        "Z. Q. Zhou, J. O. De Kat, B. Buchner (1999), 7th Int. Conf. Numerical Ship Hydrodynamics, Nantes",
+        None, _zhou),
+    "akyildiz-unal-2006": _Entry(
+        None, "Pitching 3D tank, 75 % fill, 4 deg at 2 rad/s (no shipped case)",
+        "H. Akyildiz, N. E. Unal (2006), Ocean Eng. 33, 2135-2149", "10.1016/j.oceaneng.2005.11.001",
+        _akyildiz_unal),
+}
+
+
+def list_experiments() -> list[str]:
+    return sorted(REGISTRY)
+
+
+def load_experiment(experiment_id: str) -> Experiment:
+    """The data set ``experiment_id`` (see :data:`REGISTRY`); KeyError lists the ids."""
+    if experiment_id not in REGISTRY:
+        raise KeyError(f"unknown experiment {experiment_id!r}; known: {', '.join(list_experiments())}")
+    entry = REGISTRY[experiment_id]
+    return Experiment(experiment_id, entry.case, entry.title, entry.citation, entry.doi, entry.loader())
+
+
+def resolve(reference: str | None) -> Experiment | None:
+    """``"experiment:ID"`` (a case's ``reference`` key) to its data; None for anything
+    that is not an experiment reference (or None)."""
+    if not reference or not reference.startswith("experiment:"):
+        return None
+    return load_experiment(reference.split(":", 1)[1])
+
+
+def for_case(case_name: str) -> list[str]:
+    """Ids of the data sets that belong to the shipped case ``case_name``."""
+    return [key for key, entry in REGISTRY.items() if entry.case == case_name]
