@@ -1,0 +1,321 @@
+"""Scores of stored runs against a reference: the library behind ``slosh compare``.
+
+:func:`score` reads nothing but the :class:`~slosh.results.RunResult` objects and the
+reference it is given, and returns one plain dict (the ``--json`` output)::
+
+    {"case": ..., "references": [{"label", "kind", "detail"}, ...],
+     "settings": {"smoothing_ms", "threshold_fraction"},
+     "reference": {"probes": {NAME: {"source", "peaks"}}, "gauges": {NAME: {"source", "period"}}},
+     "methods": {LABEL: {"method", "path", "status", "wall_time_s", "resolution",
+                         "probes": {NAME: {"peaks", "source", "relative_error", "series"}},
+                         "gauges": {NAME: {"period", "source", "error", "period_relative_error"}},
+                         "surge_front": {SERIES: {...}}, "summary": {"error", "error_name"}}},
+     "warnings": [...]}
+
+Each probe and gauge is scored against the best reference that has it, in the order
+given (``slosh verify``: the experiment, then linear theory for small amplitudes,
+then the finest VOF run), and the entry names its ``source``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reference.experiments import Experiment, Series
+from slosh.results import RunResult
+
+from . import metrics
+from .frames import surge_front_history
+
+SMOOTHING_MS = 5.0  # sensor-like moving average on simulated pressures: the experiment's envelope window
+THRESHOLD_FRACTION = 0.1  # an impact peak exceeds 10 % of the reference's largest pressure
+
+
+@dataclass
+class Reference:
+    """A run or an experiment to score against, with why it was chosen."""
+
+    label: str
+    run: RunResult | None = None
+    experiment: Experiment | None = None
+    detail: str = ""
+
+    @property
+    def kind(self) -> str:
+        return "experiment" if self.experiment is not None else "run"
+
+    def probe(self, name: str):
+        """``(t, p, is_envelope)`` at probe ``name``, or None."""
+        if self.experiment is not None:
+            found = self.experiment.for_probe(name)
+            return (found[0].x, found[0].y, found[0].is_envelope) if found else None
+        if name in self.run.probes and self.run.probe_t.size:
+            return self.run.probe_t, self.run.probes[name], False
+        return None
+
+    def gauge(self, name: str):
+        if self.experiment is not None:
+            found = self.experiment.for_gauge(name)
+            return (found[0].x, found[0].y) if found else None
+        if name in self.run.gauges and self.run.gauge_t.size:
+            return self.run.gauge_t, self.run.gauges[name]
+        return None
+
+    def surge_fronts(self) -> list[Series]:
+        return self.experiment.of("surge_front", kind="experiment") if self.experiment is not None else []
+
+
+# --------------------------------------------------------------------------- case facts
+def case_dict(run: RunResult) -> dict:
+    return run.manifest.get("case") or {}
+
+
+def excitation_period(case: dict) -> float | None:
+    """The forcing period (s): the motion's, the longest component's, else None."""
+    motion = case.get("motion", {})
+    if motion.get("kind") in ("surge", "sway", "heave", "roll", "pitch"):
+        return motion.get("period")
+    if motion.get("kind") == "combined" and motion.get("components"):
+        return max(c["period"] for c in motion["components"])
+    return None
+
+
+def cycle_period(case: dict) -> float:
+    """The period that splits a record into impact cycles: the forcing period, else the
+    first natural period (free sloshing), else the whole duration (a dam break)."""
+    period = excitation_period(case)
+    if period:
+        return period
+    tank, liquid = case.get("tank", {}), case.get("liquid", {})
+    if case.get("initial", {}).get("surface", "flat") != "flat" and "column" not in liquid:
+        k = math.pi / tank["length"]
+        depth = liquid.get("depth") or liquid["fill_ratio"] * tank["height"]
+        return 2 * math.pi / math.sqrt(liquid.get("gravity", 9.81) * k * math.tanh(k * depth))
+    return float(case.get("run", {}).get("duration", 1.0)) * 1.000001
+
+
+def resolution(run: RunResult) -> dict:
+    """What sets the run's resolution, from its manifest."""
+    case, m = case_dict(run), run.manifest
+    out = {}
+    if run.method == "mps":
+        out["spacing_m"] = case.get("mps", {}).get("spacing")
+    elif run.method == "vof":
+        vof = case.get("vof", {})
+        out["cell_size_m"] = vof.get("cell_size") or m.get("cell_size") or case.get("mps", {}).get("spacing")
+    for key in ("particles", "n_particles", "cells", "n_cells", "modes", "n_modes", "steps", "n_steps"):
+        if key in m and isinstance(m[key], (int, float, dict)):
+            out[key] = m[key]
+    return out
+
+
+def resolution_size(run: RunResult) -> float:
+    r = resolution(run)
+    return r.get("cell_size_m") or r.get("spacing_m") or math.inf
+
+
+def run_labels(runs: list[RunResult]) -> list[str]:
+    """``label`` of each run, made unique with the directory name where needed."""
+    labels = [r.label for r in runs]
+    return [f"{lab} ({Path(r.path).name})" if labels.count(lab) > 1 else lab for lab, r in zip(labels, runs)]
+
+
+# --------------------------------------------------------------------------- scoring
+def score(runs: list[RunResult], references: list[Reference], smoothing_ms: float = SMOOTHING_MS,
+          threshold_fraction: float = THRESHOLD_FRACTION) -> dict:
+    """Score every run against the first reference (in order) that has each quantity."""
+    case = case_dict(runs[0]) if runs else {}
+    warnings = [f"{r.path}: run of case {case_dict(r).get('name')!r}, not {case.get('name')!r}"
+                for r in runs if case_dict(r).get("name") != case.get("name")]
+    period = cycle_period(case) if case else 1.0
+    probes = [p["name"] for p in case.get("probes", [])] or sorted({k for r in runs for k in r.probes})
+    gauges = [g["name"] for g in case.get("gauges", [])] or sorted({k for r in runs for k in r.gauges})
+    ref_probes = {name: _reference_peaks(name, references, period, smoothing_ms, threshold_fraction) for name in probes}
+    ref_gauges = {name: _reference_gauge(name, references, case) for name in gauges}
+    methods = {}
+    for label, run in zip(run_labels(runs), runs):
+        methods[label] = _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, case)
+    return {"case": case.get("name"), "references": [{"label": r.label, "kind": r.kind, "detail": r.detail}
+                                                     for r in references],
+            "settings": {"smoothing_ms": smoothing_ms, "threshold_fraction": threshold_fraction, "cycle_period_s": period},
+            "reference": {"probes": {k: {"source": v[0].label, "peaks": v[1]} for k, v in ref_probes.items() if v},
+                          "gauges": {k: {"source": v[0].label, "period": v[1]} for k, v in ref_gauges.items() if v}},
+            "methods": methods, "warnings": warnings}
+
+
+def _reference_peaks(name, references, period, smoothing_ms, threshold_fraction):
+    for ref in references:
+        found = ref.probe(name)
+        if found is None or len(found[0]) < 2:
+            continue
+        t, p, envelope = found
+        peaks = metrics.impact_peaks(t, p, period, threshold_fraction=threshold_fraction,
+                                     smoothing_ms=0.0 if envelope else smoothing_ms)
+        return ref, peaks
+    return None
+
+
+def _reference_gauge(name, references, case):
+    for ref in references:
+        found = ref.gauge(name)
+        if found is not None and len(found[0]) > 4:
+            return ref, _period(found[0], found[1], case)
+    return None
+
+
+def _period(t, eta, case) -> dict:
+    try:
+        return metrics.dominant_period(t, eta, excitation_period=excitation_period(case))
+    except ValueError as exc:
+        return {"error": str(exc)}
+
+
+def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, case) -> dict:
+    out = {"method": run.method, "path": str(run.path), "status": run.manifest.get("status"),
+           "wall_time_s": run.manifest.get("wall_time_s"), "resolution": resolution(run),
+           "probes": {}, "gauges": {}, "surge_front": {}}
+    for name, ref in ref_probes.items():
+        if name in run.probes and run.probe_t.size > 1:
+            out["probes"][name] = _score_probe(run, name, ref, period, smoothing_ms)
+    for name, ref in ref_gauges.items():
+        if name in run.gauges and run.gauge_t.size > 4:
+            out["gauges"][name] = _score_gauge(run, name, ref, case)
+    fronts = [s for r in references for s in r.surge_fronts()]
+    if fronts:
+        out["surge_front"] = _score_surge_front(run, fronts, case)
+    out["summary"] = _summary(out)
+    return out
+
+
+def _is_self(run, ref) -> bool:
+    return ref.run is not None and Path(ref.run.path).resolve() == Path(run.path).resolve()
+
+
+def _score_probe(run, name, ref, period, smoothing_ms) -> dict:
+    t, p = run.probe_t, run.probes[name]
+    if ref is None:
+        return {"peaks": metrics.impact_peaks(t, p, period, smoothing_ms=smoothing_ms), "source": None}
+    source, ref_peaks = ref
+    peaks = metrics.impact_peaks(t, p, period, threshold=ref_peaks["threshold"], smoothing_ms=smoothing_ms,
+                                 cycle_origin=ref_peaks["cycle_origin_s"])
+    entry = {"peaks": peaks, "source": None if _is_self(run, source) else source.label}
+    if entry["source"] is None:
+        return entry
+    entry["relative_error"] = _peak_errors(peaks, ref_peaks)
+    if source.kind == "run":
+        rt, rp, _ = source.probe(name)
+        entry["series"] = _safe(metrics.gauge_error, t, p, rt, rp, period)
+    return entry
+
+
+def _peak_errors(peaks: dict, ref: dict) -> dict:
+    def rel(a, b):
+        return (a - b) / b if (b and np.isfinite(a) and np.isfinite(b)) else math.nan
+    by_cycle = dict(zip(peaks["cycle_index"], peaks["peaks"]))
+    first = [rel(by_cycle.get(k, math.nan), v) for k, v in zip(ref["cycle_index"], ref["first"])]
+    return {"mean": rel(peaks["mean"], ref["mean"]), "median": rel(peaks["median"], ref["median"]),
+            "max": rel(peaks["max"], ref["max"]), "count": peaks["count"] - ref["count"], "first": first}
+
+
+def _score_gauge(run, name, ref, case) -> dict:
+    t, eta = run.gauge_t, run.gauges[name]
+    entry = {"period": _period(t, eta, case), "source": None}
+    if ref is None or _is_self(run, ref[0]):
+        return entry
+    source, ref_period = ref
+    rt, reta = source.gauge(name)
+    entry["source"] = source.label
+    entry["error"] = _safe(metrics.gauge_error, t, eta, rt, reta, excitation_period(case))
+    mine, theirs = entry["period"].get("period_zero_crossing_s"), ref_period.get("period_zero_crossing_s")
+    entry["period_relative_error"] = (mine - theirs) / theirs if mine and theirs and np.isfinite(mine * theirs) else math.nan
+    return entry
+
+
+def _score_surge_front(run, fronts: list[Series], case) -> dict:
+    spacing = case.get("mps", {}).get("spacing", 0.01)
+    t, z = surge_front_history(run.path, spacing)
+    if t.size < 2:
+        return {}
+    length = case.get("tank", {}).get("length", math.inf)
+    out = {}
+    for series in fronts:
+        before_wall = series.y < 0.95 * length  # the front stops at the far wall
+        result = metrics.series_error(t, z, series.x[before_wall], series.y[before_wall])
+        out[series.name] = {**result, "label": series.label}
+    return out
+
+
+def _safe(function, *args):
+    try:
+        return function(*args)
+    except ValueError as exc:
+        return {"error": str(exc)}
+
+
+def _summary(entry: dict) -> dict:
+    """One number per run for the wall-time-against-error figure, and what it is."""
+    for name, probe in entry["probes"].items():
+        value = probe.get("relative_error", {}).get("mean", math.nan)
+        if np.isfinite(value):
+            return {"error": abs(value), "error_name": f"|rel. error of mean impact peak| at {name}"}
+    values = [g["error"]["nrms"] for g in entry["gauges"].values() if "nrms" in g.get("error", {})]
+    if values:
+        return {"error": float(np.mean(values)), "error_name": "mean gauge NRMS"}
+    values = [f["relative_rms"] for f in entry["surge_front"].values() if np.isfinite(f.get("relative_rms", math.nan))]
+    if values:
+        return {"error": float(np.mean(values)), "error_name": "relative RMS error of the surge front"}
+    return {"error": math.nan, "error_name": "no reference"}
+
+
+# --------------------------------------------------------------------------- choosing references
+LINEAR_LIMIT = 0.1  # linear theory is trusted while the wall elevation it implies is < 10 % of the depth
+
+
+def amplitude_parameter(case: dict) -> float:
+    """Forcing strength ``epsilon`` = quasi-static elevation at the wall / depth: roll
+    ``theta0 L / (2 h)``, surge ``A omega^2 L / (2 g h)``; inf for other motions."""
+    motion, tank, liquid = case.get("motion", {}), case.get("tank", {}), case.get("liquid", {})
+    if "column" in liquid:
+        return math.inf
+    depth = liquid.get("depth") or liquid.get("fill_ratio", 0) * tank.get("height", 0)
+    length, amplitude = tank.get("length", 0), abs(motion.get("amplitude", 0))
+    if motion.get("kind") == "roll":
+        return amplitude * length / (2 * depth)
+    if motion.get("kind") == "surge":
+        omega = 2 * math.pi / motion["period"]
+        return amplitude * omega ** 2 * length / (2 * liquid.get("gravity", 9.81) * depth)
+    return math.inf
+
+
+def default_references(runs: list[RunResult], experiment: Experiment | None) -> list[Reference]:
+    """Experiment, then linear theory for small amplitudes, then the finest VOF run."""
+    refs = []
+    if experiment is not None:
+        refs.append(Reference(f"experiment:{experiment.id}", experiment=experiment, detail=experiment.citation))
+    case = case_dict(runs[0]) if runs else {}
+    eps = amplitude_parameter(case)
+    for run in runs:
+        if run.method == "linear" and eps < LINEAR_LIMIT:
+            refs.append(Reference(run.label, run=run, detail=f"linear theory, small amplitude (epsilon = {eps:.3g})"))
+            break
+    vof = sorted((r for r in runs if r.method == "vof"), key=resolution_size)
+    if vof:
+        refs.append(Reference(run_labels(runs)[runs.index(vof[0])], run=vof[0],
+                              detail=f"finest VOF run ({resolution_size(vof[0]):g} m cells)"))
+    return refs
+
+
+def to_jsonable(obj):
+    """The score dict with NaN and infinities as None (strict JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj

@@ -1,0 +1,131 @@
+"""Snapshots stored by a run (``frames.pvd`` + ``frames/*.vtu``), and what is measured on them.
+
+MPS frames hold particles in the inertial frame with point data ``pressure``,
+``velocity``, ``kind`` (0 fluid, 1 wall, 2 dummy) and ``free_surface``.  VOF frames
+hold the ``alpha = 0.5`` interface (points, optionally lines or polygons) or cells
+with ``alpha.water``.  This module only reads; :mod:`comparisons.compare` scores and
+:mod:`comparisons.figures` draws.
+"""
+from __future__ import annotations
+
+import copy
+import logging
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+FLUID = 0
+
+
+@dataclass
+class Frame:
+    time: float
+    points: np.ndarray  # (n, 2) x-y in m (the z column of 2D data is dropped)
+    point_data: dict
+    cells: list  # [(cell type, connectivity array), ...]
+    cell_data: dict
+
+    @property
+    def is_particles(self) -> bool:
+        return "kind" in self.point_data
+
+    def fluid_points(self) -> np.ndarray:
+        if self.is_particles:
+            return self.points[np.asarray(self.point_data["kind"]).ravel() == FLUID]
+        return self.points
+
+
+def frame_index(run_dir: str | Path) -> list[tuple[float, Path]]:
+    """``(time s, file)`` of every frame listed in ``run_dir/frames.pvd``, sorted by time
+    (empty when the run stored none)."""
+    pvd = Path(run_dir) / "frames.pvd"
+    if not pvd.exists():
+        return []
+    try:
+        root = ET.parse(pvd).getroot()
+    except ET.ParseError as exc:
+        log.warning("%s: unreadable (%s); no frames", pvd, exc)
+        return []
+    out = [(float(ds.get("timestep", "nan")), pvd.parent / ds.get("file", ""))
+           for ds in root.iter("DataSet") if ds.get("file")]
+    return sorted((t, p) for t, p in out if p.exists())
+
+
+def read_frame(time: float, path: Path) -> Frame:
+    import meshio  # noqa: PLC0415  (only needed with frames)
+    mesh = meshio.read(path)
+    cell_data = {k: np.concatenate([np.asarray(v).ravel() for v in vals]) for k, vals in mesh.cell_data.items()}
+    return Frame(time, np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()},
+                 [(c.type, np.asarray(c.data)) for c in mesh.cells], cell_data)
+
+
+def nearest_frames(run_dir, instants) -> list[Frame | None]:
+    """The stored frame nearest each requested time (None where there is no frame
+    within half the median frame interval)."""
+    index = frame_index(run_dir)
+    if not index:
+        return [None] * len(instants)
+    times = np.array([t for t, _ in index])
+    tol = 0.5 * float(np.median(np.diff(times))) if len(times) > 1 else np.inf
+    out = []
+    for instant in instants:
+        k = int(np.argmin(np.abs(times - instant)))
+        out.append(read_frame(*index[k]) if abs(times[k] - instant) <= tol + 1e-9 else None)
+    return out
+
+
+def frame_times(run_dir) -> np.ndarray:
+    return np.array([t for t, _ in frame_index(run_dir)])
+
+
+# --------------------------------------------------------------------------- measurements
+def surge_front(frame: Frame, spacing: float, floor: float = 0.0, neighbours: int = 2) -> float:
+    """Leading edge of a dam-break surge, m: the largest ``x`` of fluid within
+    ``4 spacing`` of the floor that has at least ``neighbours`` other fluid points within
+    ``2 spacing`` (isolated splashes ahead of the front do not count)."""
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+    pts = frame.fluid_points()
+    low = pts[pts[:, 1] < floor + 4 * spacing]
+    if len(low) == 0:
+        return float("nan")
+    counts = np.array([len(n) for n in cKDTree(low).query_ball_point(low, 2 * spacing)]) - 1
+    kept = low[counts >= neighbours] if (counts >= neighbours).any() else low
+    return float(kept[:, 0].max())
+
+
+def surge_front_history(run_dir, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(t s, Z m)`` of the surge front over every stored particle frame."""
+    times, fronts = [], []
+    for t, path in frame_index(run_dir):
+        frame = read_frame(t, path)
+        if frame.is_particles:
+            times.append(t)
+            fronts.append(surge_front(frame, spacing))
+    return np.array(times), np.array(fronts)
+
+
+def column_heights(frame: Frame, stations: np.ndarray, spacing: float) -> np.ndarray:
+    """Liquid column height ``eta(x)`` (m) at ``stations`` (2D particles): fluid particles
+    in a strip of width ``2 spacing`` around each station, times the area ``spacing^2``
+    each stands for, divided by the strip width (``method.md`` section 3).  NaN where the
+    strip holds no fluid."""
+    pts = frame.fluid_points()
+    width = 2 * spacing
+    heights = np.full(len(stations), np.nan)
+    for k, x in enumerate(stations):
+        n = np.count_nonzero(np.abs(pts[:, 0] - x) < width / 2)
+        if n:
+            heights[k] = n * spacing ** 2 / width
+    return heights
+
+
+def to_tank_frame(frame: Frame, motion) -> Frame:
+    """A copy of ``frame`` with its points moved into the tank frame by ``motion`` (a
+    :class:`slosh.motion.TankMotion`), for profiles measured along the tank."""
+    out = copy.copy(frame)
+    out.points = motion.to_tank(frame.points, frame.time)
+    return out

@@ -1,0 +1,157 @@
+"""The score tables of ``slosh compare`` and of the verify report, as rows of strings,
+rendered as plain text, Markdown or HTML.  Built only from the dict of
+:func:`comparisons.compare.score`."""
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Table:
+    title: str
+    header: list[str]
+    rows: list[list[str]] = field(default_factory=list)
+    note: str = ""
+
+
+def fmt(value, digits: int = 4) -> str:
+    """A number to ``digits`` significant figures; '-' for None/NaN."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return f"{value:,}"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {fmt(v)}" for k, v in value.items())
+    return str(value)
+
+
+def pct(value) -> str:
+    """A relative error as a signed percentage."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{100 * value:+.1f} %"
+
+
+def _resolution(res: dict) -> str:
+    parts = []
+    for key, value in res.items():
+        if key.endswith("_m") and value:
+            parts.append(f"{key[:-2].replace('_', ' ')} {1000 * value:g} mm")
+        elif isinstance(value, dict):
+            parts.append(f"{key} " + "/".join(fmt(v) for v in value.values()))
+        elif value is not None:
+            parts.append(f"{key.replace('n_', '')} {fmt(value)}")
+    return ", ".join(parts) or "-"
+
+
+def runs_table(scores: dict) -> Table:
+    table = Table("Runs: wall time, resolution and overall error",
+                  ["method", "status", "wall time (s)", "resolution", "error", "error measure"])
+    for label, m in scores["methods"].items():
+        summary = m.get("summary", {})
+        table.rows.append([label, str(m.get("status")), fmt(m.get("wall_time_s")), _resolution(m.get("resolution", {})),
+                           fmt(summary.get("error"), 3), summary.get("error_name", "")])
+    return table
+
+
+def probe_table(scores: dict, name: str) -> Table:
+    ref = scores["reference"]["probes"].get(name)
+    settings = scores.get("settings", {})
+    note = (f"Largest pressure per cycle of {fmt(settings.get('cycle_period_s'))} s above the threshold; simulated "
+            f"pressures smoothed over {fmt(settings.get('smoothing_ms'))} ms (a sensor); experiment envelopes as published.")
+    table = Table(f"Probe {name}: impact peaks (Pa)", ["method", "against", "impacts", "mean", "median", "std", "max",
+                                                      "err mean", "err median", "err max", "first impacts: rel. error"],
+                  note=note)
+    if ref:
+        p = ref["peaks"]
+        table.rows.append([f"{ref['source']} (reference)", "-", fmt(p["count"]), fmt(p["mean"]), fmt(p["median"]),
+                           fmt(p["std"]), fmt(p["max"]), "", "", "", ", ".join(fmt(v) for v in p["first"])])
+        table.note += f" Threshold {fmt(p['threshold'])} Pa (10 % of the reference's largest)."
+    for label, m in scores["methods"].items():
+        entry = m["probes"].get(name)
+        if not entry:
+            continue
+        p, err = entry["peaks"], entry.get("relative_error", {})
+        table.rows.append([label, entry.get("source") or "-", fmt(p["count"]), fmt(p["mean"]), fmt(p["median"]),
+                           fmt(p["std"]), fmt(p["max"]), pct(err.get("mean")), pct(err.get("median")),
+                           pct(err.get("max")), ", ".join(pct(v) for v in err.get("first", [])) or "-"])
+    return table
+
+
+def gauge_table(scores: dict, name: str) -> Table:
+    ref = scores["reference"]["gauges"].get(name)
+    table = Table(f"Gauge {name}: period and error of the liquid height",
+                  ["method", "against", "period, spectrum (s)", "period, zero crossings (s)", "NRMS", "lag (s)",
+                   "lag (deg)", "amplitude ratio", "period error"],
+                  note="NRMS: RMS difference / RMS amplitude of the reference; lag > 0: the method lags behind.")
+    if ref:
+        per = ref["period"]
+        table.rows.append([f"{ref['source']} (reference)", "-", fmt(per.get("period_spectrum_s")),
+                           fmt(per.get("period_zero_crossing_s")), "", "", "", "", ""])
+    for label, m in scores["methods"].items():
+        entry = m["gauges"].get(name)
+        if not entry:
+            continue
+        per, err = entry["period"], entry.get("error", {})
+        table.rows.append([label, entry.get("source") or "-", fmt(per.get("period_spectrum_s")),
+                           fmt(per.get("period_zero_crossing_s")), fmt(err.get("nrms"), 3), fmt(err.get("phase_lag_s"), 3),
+                           fmt(err.get("phase_lag_deg"), 3), fmt(err.get("amplitude_ratio"), 3),
+                           pct(entry.get("period_relative_error"))])
+    return table
+
+
+def surge_front_table(scores: dict) -> Table | None:
+    table = Table("Surge front against the experiment", ["method", "experiment", "points", "RMS difference (m)",
+                                                         "relative RMS", "max relative"])
+    for label, m in scores["methods"].items():
+        for name, e in m.get("surge_front", {}).items():
+            table.rows.append([label, e.get("label", name), fmt(e.get("n_points")), fmt(e.get("rms_difference"), 3),
+                               pct(e.get("relative_rms")), pct(e.get("max_relative"))])
+    return table if table.rows else None
+
+
+def score_tables(scores: dict) -> list[Table]:
+    names = {n for m in scores["methods"].values() for n in m["probes"]} | set(scores["reference"]["probes"])
+    gauges = {n for m in scores["methods"].values() for n in m["gauges"]} | set(scores["reference"]["gauges"])
+    tables = [runs_table(scores)]
+    tables += [probe_table(scores, n) for n in sorted(names)]
+    tables += [gauge_table(scores, n) for n in sorted(gauges)]
+    front = surge_front_table(scores)
+    return tables + ([front] if front else [])
+
+
+# --------------------------------------------------------------------------- rendering
+def to_text(table: Table) -> str:
+    widths = [max(len(h), *(len(r[k]) for r in table.rows)) if table.rows else len(h)
+              for k, h in enumerate(table.header)]
+    line = "  ".join(h.ljust(w) for h, w in zip(table.header, widths))
+    out = [table.title, line, "-" * len(line)]
+    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in table.rows]
+    if table.note:
+        out.append(table.note)
+    return "\n".join(out)
+
+
+def to_markdown(table: Table) -> str:
+    def cell(text):
+        return text.replace("|", "\\|")
+    out = [f"### {table.title}", "", "| " + " | ".join(table.header) + " |",
+           "|" + "|".join("---" for _ in table.header) + "|"]
+    out += ["| " + " | ".join(cell(c) for c in r) + " |" for r in table.rows]
+    if table.note:
+        out += ["", table.note]
+    return "\n".join(out)
+
+
+def to_html(table: Table) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in table.header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in table.rows)
+    note = f"<p class='note'>{html.escape(table.note)}</p>" if table.note else ""
+    return (f"<h3>{html.escape(table.title)}</h3><table class='scores'><thead><tr>{head}</tr></thead>"
+            f"<tbody>{body}</tbody></table>{note}")

@@ -1,0 +1,99 @@
+"""`slosh compare` on small stored runs synthesised with slosh.results (known answers)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from slosh.case import load_case
+from slosh.cli import main
+from slosh.results import write_json, write_table
+
+CASE = "spheric10-lateral-water"
+PERIOD = 1.6295  # the case's roll period, s
+IMPACT_TIMES = (2.3749, 4.06675, 5.67175, 7.3032)  # the experiment's impacts (shared/data/README.md)
+IMPACT_PA = (3683.358623, 3889.877323, 2662.756923, 7147.543823)
+
+
+def write_run(path, method, scale=1.0, lag=0.0, wall=10.0, gauge_amplitude=0.03, status="complete"):
+    """A run of the SPHERIC case: impacts of `scale` times the experiment's at its impact
+    times plus `lag`, 40 ms wide, and sine gauges at the roll period delayed by `lag`."""
+    case = load_case(CASE)
+    t = np.arange(0, 7.6, 5e-4)
+    p = 200 * np.sin(2 * np.pi * t / PERIOD)
+    for t0, amplitude in zip(IMPACT_TIMES, IMPACT_PA):
+        if t0 < t[-1]:
+            p += scale * amplitude * np.exp(-0.5 * ((t - t0 - lag) / 0.02) ** 2)
+    write_table(path / "probes.csv", t, {"sensor1": p})
+    tg = np.arange(0, 7.6, 0.01)
+    eta = {g.name: case.depth + gauge_amplitude * np.sin(2 * np.pi * (tg - lag) / PERIOD) for g in case.gauges}
+    write_table(path / "gauges.csv", tg, eta)
+    write_json(path / "run.json", {"method": method, "status": status, "case": case.to_dict(),
+                                   "wall_time_s": wall})
+    return path
+
+
+def compare_json(capsys, *args):
+    assert main(["compare", *map(str, args), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_compare_two_runs_against_a_run_reference(tmp_path, capsys):
+    mps = write_run(tmp_path / "mps", "mps", scale=0.8, lag=0.05, wall=30.0, gauge_amplitude=0.024)
+    vof = write_run(tmp_path / "vof", "vof", wall=120.0)
+    out = compare_json(capsys, mps, vof, "--reference", vof, "--smoothing-ms", "0")
+    assert set(out) == {"case", "references", "settings", "reference", "methods", "warnings"}
+    assert out["case"] == CASE and set(out["methods"]) == {"mps", "vof"}
+    m = out["methods"]["mps"]
+    assert set(m) >= {"method", "path", "status", "wall_time_s", "resolution", "probes", "gauges", "summary"}
+    assert m["wall_time_s"] == 30.0 and m["resolution"]["spacing_m"] == 0.005
+    probe = m["probes"]["sensor1"]
+    assert probe["source"] == "vof" and probe["peaks"]["count"] == 4
+    # every impact is 0.8 of the reference's, over a background of 200 Pa at most: the
+    # relative errors are -20 % to within 200 * 0.2 / 2663 = 1.5 % of a peak
+    np.testing.assert_allclose(probe["relative_error"]["first"], -0.2, atol=0.015)
+    assert probe["relative_error"]["mean"] == pytest.approx(-0.2, abs=0.015)
+    assert probe["series"]["phase_lag_s"] == pytest.approx(0.05, abs=0.01)  # impacts dominate the correlation
+    gauge = m["gauges"]["left"]
+    # a sine delayed by 0.05 s with 0.8 of the amplitude (see test_metrics for the formula);
+    # the 7.6 s record holds 4.66 periods, and the unfinished period shifts standard
+    # deviations by up to 1 / (2 pi 4.66) ~ 3 % in the worst phase: 1 % here is measured
+    # slack for this phase, and 0.9 or 0.7 would still fail.
+    omega_tau = 2 * math.pi * 0.05 / PERIOD
+    assert gauge["error"]["phase_lag_s"] == pytest.approx(0.05, abs=1e-4)
+    assert gauge["error"]["amplitude_ratio"] == pytest.approx(0.8, rel=1e-2)
+    assert gauge["error"]["nrms"] == pytest.approx(math.sqrt(1.64 - 1.6 * math.cos(omega_tau)), rel=2e-2)
+    assert gauge["period"]["period_zero_crossing_s"] == pytest.approx(PERIOD, rel=2e-3)
+    assert abs(gauge["period_relative_error"]) < 2e-3
+    # the reference run is not scored against itself
+    assert out["methods"]["vof"]["probes"]["sensor1"]["source"] is None
+    assert "relative_error" not in out["methods"]["vof"]["probes"]["sensor1"]
+    assert m["summary"]["error"] == pytest.approx(0.2, abs=0.015)
+
+
+def test_compare_defaults_to_the_case_experiment_then_finest_vof(tmp_path, capsys):
+    mps = write_run(tmp_path / "mps", "mps", scale=1.25)
+    vof = write_run(tmp_path / "vof", "vof", scale=1.0, lag=0.02)
+    out = compare_json(capsys, mps, vof, "--smoothing-ms", "0")
+    assert [r["label"] for r in out["references"]] == ["experiment:spheric10-lateral-water", "vof"]
+    ref = out["reference"]["probes"]["sensor1"]
+    assert ref["source"] == "experiment:spheric10-lateral-water" and ref["peaks"]["count"] == 4
+    probe = out["methods"]["mps"]["probes"]["sensor1"]
+    assert probe["source"] == "experiment:spheric10-lateral-water"
+    # 1.25 times the experiment's peaks at the same times: +25 % (background < 1.5 %)
+    np.testing.assert_allclose(probe["relative_error"]["first"], 0.25, atol=0.015)
+    assert probe["relative_error"]["count"] == 0
+    # no gauge data in the experiment: the gauges fall back to the finest VOF run
+    gauge = out["methods"]["mps"]["gauges"]["centre"]
+    assert gauge["source"] == "vof" and gauge["error"]["phase_lag_s"] == pytest.approx(-0.02, abs=1e-4)
+    json.dumps(out, allow_nan=False)  # strict JSON: NaN written as null
+
+
+def test_compare_prints_tables_and_refuses_a_missing_run(tmp_path, capsys):
+    mps = write_run(tmp_path / "mps", "mps", scale=0.5, status="running")
+    assert main(["compare", str(mps)]) == 0
+    text = capsys.readouterr()
+    assert "Probe sensor1: impact peaks (Pa)" in text.out and "-50.0 %" in text.out
+    assert "not complete" in text.err
+    assert main(["compare", str(tmp_path / "nothing")]) == 2
+    assert "no run.json" in capsys.readouterr().err
