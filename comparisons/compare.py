@@ -204,20 +204,32 @@ def _score_probe(run, name, ref, period, smoothing_ms) -> dict:
     entry = {"peaks": peaks, "source": None if _is_self(run, source) else source.label}
     if entry["source"] is None:
         return entry
-    entry["relative_error"] = _peak_errors(peaks, ref_peaks)
+    entry["relative_error"] = _peak_errors(peaks, ref_peaks, float(np.max(t)))
     if source.kind == "run":
         rt, rp, _ = source.probe(name)
         entry["series"] = _safe(metrics.gauge_error, t, p, rt, rp, period)
     return entry
 
 
-def _peak_errors(peaks: dict, ref: dict) -> dict:
+def _peak_errors(peaks: dict, ref: dict, t_end: float) -> dict:
+    """Relative errors ``(method - reference) / reference`` of the peak statistics over
+    the cycles that the run covers (entirely, or at least up to a tenth of a period past
+    the reference's peak in that cycle), so that a run shorter than the experiment is
+    compared on its own cycles only; and per cycle for the reference's first peaks."""
     def rel(a, b):
         return (a - b) / b if (b and np.isfinite(a) and np.isfinite(b)) else math.nan
-    by_cycle = dict(zip(peaks["cycle_index"], peaks["peaks"]))
-    first = [rel(by_cycle.get(k, math.nan), v) for k, v in zip(ref["cycle_index"], ref["first"])]
-    return {"mean": rel(peaks["mean"], ref["mean"]), "median": rel(peaks["median"], ref["median"]),
-            "max": rel(peaks["max"], ref["max"]), "count": peaks["count"] - ref["count"], "first": first}
+    period, origin = ref["period_s"], ref["cycle_origin_s"]
+    ref_time = dict(zip(ref["cycle_index"], ref["times_s"]))
+    covered = {k for k in ref["cycle_index"] + peaks["cycle_index"]
+               if origin + k * period <= t_end + 1e-9 or ref_time.get(k, math.inf) + 0.1 * period <= t_end}
+    mine = dict(zip(peaks["cycle_index"], peaks["peaks"]))
+    theirs = dict(zip(ref["cycle_index"], ref["peaks"]))
+    a = metrics.peak_statistics([v for k, v in mine.items() if k in covered])
+    b = metrics.peak_statistics([v for k, v in theirs.items() if k in covered])
+    first = [rel(mine.get(k, math.nan), theirs[k]) for k in ref["cycle_index"][:len(ref["first"])] if k in covered]
+    return {"mean": rel(a["mean"], b["mean"]), "median": rel(a["median"], b["median"]), "max": rel(a["max"], b["max"]),
+            "count": sum(k in covered for k in mine) - sum(k in covered for k in theirs), "first": first,
+            "cycles": sorted(covered)}
 
 
 def _score_gauge(run, name, ref, case) -> dict:

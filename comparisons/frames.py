@@ -63,21 +63,6 @@ def read_frame(time: float, path: Path) -> Frame:
                  [(c.type, np.asarray(c.data)) for c in mesh.cells], cell_data)
 
 
-def nearest_frames(run_dir, instants) -> list[Frame | None]:
-    """The stored frame nearest each requested time (None where there is no frame
-    within half the median frame interval)."""
-    index = frame_index(run_dir)
-    if not index:
-        return [None] * len(instants)
-    times = np.array([t for t, _ in index])
-    tol = 0.5 * float(np.median(np.diff(times))) if len(times) > 1 else np.inf
-    out = []
-    for instant in instants:
-        k = int(np.argmin(np.abs(times - instant)))
-        out.append(read_frame(*index[k]) if abs(times[k] - instant) <= tol + 1e-9 else None)
-    return out
-
-
 def frame_times(run_dir) -> np.ndarray:
     return np.array([t for t, _ in frame_index(run_dir)])
 
@@ -128,4 +113,46 @@ def to_tank_frame(frame: Frame, motion) -> Frame:
     :class:`slosh.motion.TankMotion`), for profiles measured along the tank."""
     out = copy.copy(frame)
     out.points = motion.to_tank(frame.points, frame.time)
+    return out
+
+
+def surface_index(run_dir) -> list[tuple[float, Path]]:
+    """Free-surface snapshots of a run: ``frames.pvd`` when present, else the VOF
+    ``alpha = 0.5`` iso-surfaces that OpenFOAM wrote under
+    ``openfoam/postProcessing/freeSurface/<time>/*.vtk``."""
+    index = frame_index(run_dir)
+    if index:
+        return index
+    root = Path(run_dir) / "openfoam" / "postProcessing" / "freeSurface"
+    out = []
+    for folder in root.glob("*") if root.is_dir() else []:
+        try:
+            t = float(folder.name)
+        except ValueError:
+            continue
+        files = sorted(folder.glob("*.vtk")) + sorted(folder.glob("*.vtp"))
+        if files:
+            out.append((t, files[0]))
+    return sorted(out)
+
+
+def nearest_surfaces(run_dir, instants, tolerance: float | None = None) -> list[Frame | None]:
+    """The snapshot (particles or interface) nearest each instant; None where there is
+    none within ``tolerance`` s (default: half the median snapshot interval)."""
+    index = surface_index(run_dir)
+    if not index:
+        return [None] * len(instants)
+    times = np.array([t for t, _ in index])
+    if tolerance is None:
+        tolerance = 0.5 * float(np.median(np.diff(times))) if len(times) > 1 else np.inf
+    out = []
+    for instant in instants:
+        k = int(np.argmin(np.abs(times - instant)))
+        frame = None
+        if abs(times[k] - instant) <= tolerance + 1e-9:
+            try:
+                frame = read_frame(*index[k])
+            except Exception as exc:  # noqa: BLE001  (a damaged file must not stop a report)
+                log.warning("%s: unreadable snapshot (%s)", index[k][1], exc)
+        out.append(frame)
     return out

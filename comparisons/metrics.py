@@ -194,14 +194,17 @@ def impact_peaks(t, p, period: float, threshold: float | None = None, threshold_
     best = order[first_of_cycle]
     best = best[p[best] > level]
     peaks = p[best]
-    stats = _statistics(peaks)
+    stats = peak_statistics(peaks)
     return {"count": int(peaks.size), "cycle_index": cycle[best].tolist(), "times_s": t[best].tolist(),
             "peaks": peaks.tolist(), **stats, "first": peaks[:n_first].tolist(), "threshold": float(level),
             "smoothing_ms": float(smoothing_ms), "period_s": float(period), "cycle_origin_s": float(origin),
             "n_cycles": int(np.unique(cycle).size), "unit": unit}
 
 
-def _statistics(values: np.ndarray) -> dict:
+def peak_statistics(values) -> dict:
+    """``mean``, ``median``, ``std`` (ddof = 1; 0 for one value), ``min`` and ``max`` of
+    a set of peaks (their unit); NaN for an empty set."""
+    values = np.asarray(values, dtype=float)
     if values.size == 0:
         return dict.fromkeys(("mean", "median", "std", "min", "max"), math.nan)
     return {"mean": float(np.mean(values)), "median": float(np.median(values)),

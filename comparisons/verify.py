@@ -1,0 +1,165 @@
+"""``slosh verify CASE [--out DIR] [--methods mps,vof,linear] [--quick] [--set KEY=VALUE]``.
+
+The main job of the suite:
+
+1. run every requested method the case supports into ``DIR/<method>`` -- VOF only
+   when OpenFOAM's ``interFoam`` is on PATH, linear theory only for small-amplitude
+   surge or roll of unbaffled rectangles -- reusing runs already complete there for
+   the same resolved case (and resuming interrupted ones);
+2. score them against the best reference (the case's experiment, else linear theory
+   for small amplitudes, else the finest VOF run; :mod:`comparisons.compare`);
+3. write ``DIR/report.html`` and ``DIR/report.md`` (:mod:`comparisons.report`), and
+   ``DIR/scores.json``.
+
+``--report-only`` rebuilds the report from what ``DIR`` holds, running nothing.
+"""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from slosh import cli as slosh_cli
+from slosh.case import load_case
+from slosh.errors import SloshError
+from slosh.progress import make_progress
+from slosh.results import MANIFEST, write_json
+
+from . import compare, report, tables
+
+ALL_METHODS = ("mps", "vof", "linear")
+
+# --quick: coarse resolutions and a shorter record, so that the README's main command
+# `slosh verify spheric10-lateral-water --quick` finishes in under 10 minutes on 2 cores.
+# 6.0 s covers the experiment's first three impacts (2.37, 4.07, 5.67 s).
+QUICK = {
+    "spheric10-lateral-water": {"mps.spacing": 0.01, "vof.cell_size": 0.01, "run.duration": 6.0},
+}
+
+
+def quick_overrides(case) -> dict:
+    """Coarse settings for any case: the case's own entry in :data:`QUICK`, else twice
+    the MPS spacing (capped so that the depth keeps 8 particles), VOF cells of that size,
+    and at most three excitation periods (3 s without excitation)."""
+    if case.name in QUICK:
+        return dict(QUICK[case.name])
+    smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
+    spacing = min(2 * case.mps.spacing, smallest / 8)
+    period = compare.excitation_period(case.to_dict())
+    duration = min(case.run.duration, 3 * period if period else 3.0)
+    return {"mps.spacing": float(f"{spacing:.3g}"), "vof.cell_size": float(f"{spacing:.3g}"), "run.duration": duration}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("case", help="case name (see `slosh cases`) or path to a TOML file")
+    parser.add_argument("--out", default=None, help="directory for the runs and the report (default runs/verify-<case>)")
+    parser.add_argument("--methods", default=",".join(ALL_METHODS), help="comma-separated subset of mps,vof,linear")
+    parser.add_argument("--quick", action="store_true", help="coarse resolution and a short record (minutes)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a case key for every method, e.g. --set mps.spacing=0.01 (repeatable)")
+    parser.add_argument("--np", type=int, default=None, help="processes for the VOF run")
+    parser.add_argument("--report-only", action="store_true", help="rebuild the report from DIR without running")
+    parser.add_argument("--no-pyvista", action="store_true", help="draw snapshots with matplotlib only")
+
+
+# --------------------------------------------------------------------------- support
+def support(case, method: str) -> tuple[bool, str]:
+    """Whether ``method`` applies to ``case`` here, and why (not)."""
+    if method == "vof":
+        if shutil.which("interFoam") is None:
+            return False, "skipped: OpenFOAM's interFoam is not on PATH (Debian: apt-get install -y openfoam)"
+        return True, "OpenFOAM interFoam"
+    if method == "linear":
+        if case.motion.kind not in ("surge", "roll"):
+            return False, f"not applicable: linear theory here covers surge and roll only (motion is {case.motion.kind})"
+        if case.tank.baffles or case.tank.chamfers:
+            return False, "not applicable: linear forced response is for unbaffled rectangular tanks"
+        eps = compare.amplitude_parameter(case.to_dict())
+        if not eps < compare.LINEAR_LIMIT:
+            return False, (f"not applicable: amplitude too large for linear theory (wall elevation / depth "
+                           f"epsilon = {eps:.3g} >= {compare.LINEAR_LIMIT})")
+        return True, f"linear potential flow (epsilon = {eps:.3g})"
+    if method == "mps":
+        return True, "MPS particle solver"
+    return False, f"unknown method (known: {', '.join(ALL_METHODS)})"
+
+
+def _normalised(case_dict: dict) -> dict:
+    data = json.loads(json.dumps(case_dict, default=str))
+    data.pop("source", None)
+    return data
+
+
+def existing_run(case, run_dir: Path) -> str:
+    """``complete`` (reusable), ``partial`` (same case, interrupted: resume), or ``none``."""
+    path = run_dir / MANIFEST
+    if not path.exists():
+        return "none"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return "none"
+    if _normalised(manifest.get("case", {})) != _normalised(case.to_dict()):
+        return "none"
+    return "complete" if manifest.get("status") == "complete" else "partial"
+
+
+def run_method(case, method: str, run_dir: Path, n_processes: int | None = None) -> tuple[str, float]:
+    """Run (or reuse, or resume) one method; returns what was done and the seconds it took."""
+    state = existing_run(case, run_dir)
+    if state == "complete":
+        return "reused the complete run", 0.0
+    run_case = slosh_cli.load_method(method)
+    options = {"n_processes": n_processes} if (method == "vof" and n_processes) else {}
+    started = time.perf_counter()
+    run_case(case, run_dir, resume=state == "partial", progress=make_progress(case.run.duration), **options)
+    return ("resumed and completed" if state == "partial" else "ran"), time.perf_counter() - started
+
+
+# --------------------------------------------------------------------------- main
+def main(args) -> int:
+    base = load_case(args.case)
+    overrides = [f"{k}={v}" for k, v in quick_overrides(base).items()] if args.quick else []
+    overrides += list(args.set)
+    case = load_case(args.case, overrides)
+    out = Path(args.out or Path("runs") / f"verify-{case.name}{'-quick' if args.quick else ''}")
+    out.mkdir(parents=True, exist_ok=True)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in ALL_METHODS]
+    if unknown:
+        raise SloshError(f"--methods: unknown {unknown}; choose from {', '.join(ALL_METHODS)}")
+    notes = {"case": case.name, "overrides": overrides, "quick": bool(args.quick), "methods": {}}
+    started = time.perf_counter()
+    if args.report_only:
+        old = out / report.NOTES
+        notes = json.loads(old.read_text()) if old.exists() else notes
+    else:
+        for method in methods:
+            notes["methods"][method] = _one_method(case, method, out, args.np)
+        write_json(out / report.NOTES, notes)
+    scores = report.build_report(out, case, prefer_pyvista=not args.no_pyvista)
+    print()
+    for table in tables.score_tables(scores)[:1 + len(case.probes)]:
+        print(tables.to_text(table))
+        print()
+    print(f"report: {out / 'report.html'} and {out / 'report.md'} ({time.perf_counter() - started:.0f} s in all)")
+    return 0 if any(m.get("status") == "complete" for m in scores["methods"].values()) or args.report_only else 1
+
+
+def _one_method(case, method: str, out: Path, n_processes) -> str:
+    ok, why = support(case, method)
+    if not ok:
+        print(f"{method}: {why}")
+        return why
+    print(f"{method}: {why} -> {out / method}", flush=True)
+    try:
+        done, seconds = run_method(case, method, out / method, n_processes)
+    except SloshError as exc:
+        print(f"{method}: failed: {exc}", file=sys.stderr)
+        return f"failed: {exc}"
+    text = f"{done}" + (f" in {seconds:.1f} s" if seconds else "") + f" ({why})"
+    print(f"{method}: {text}")
+    return text if math.isfinite(seconds) else done
