@@ -166,6 +166,18 @@ class MpsConfig:
 
 @dataclass(frozen=True)
 class VofConfig:
+    """OpenFOAM interFoam settings (``comparisons.openfoam``).
+
+    ``cell_size`` (default: ``mps.spacing``) is the largest cell; ``grading > 1``
+    shrinks cells toward the walls to ``cell_size / grading``.  ``empty_thickness``
+    is the thickness of 2D meshes in the empty direction: keep 1 m, interFoam v1912
+    diverges on millimetre-thick 2D meshes.  ``min_dt``: a time step below it is a
+    collapse and stops the run.  ``n_correctors``, ``n_outer_correctors``,
+    ``momentum_predictor``, ``n_alpha_subcycles``, ``c_alpha`` are the PIMPLE and
+    MULES controls of ``fvSolution``; ``write_surface`` writes the ``alpha = 0.5``
+    surface at ``run.frame_interval``.
+    """
+
     cell_size: float | None = None
     max_co: float = 0.5
     max_alpha_co: float = 0.5
@@ -175,6 +187,31 @@ class VofConfig:
     surface_tension: float = 0.0
     grading: float = 1.0
     n_processes: int = 1
+    empty_thickness: float = 1.0
+    min_dt: float = 1.0e-7
+    n_correctors: int = 2
+    n_outer_correctors: int = 1
+    momentum_predictor: bool = False
+    n_alpha_subcycles: int = 1
+    c_alpha: float = 1.0
+    write_surface: bool = True
+
+    def __post_init__(self):
+        positive = ("max_co", "max_alpha_co", "max_dt", "air_density", "air_viscosity", "empty_thickness", "min_dt")
+        for key in positive:
+            if not getattr(self, key) > 0:
+                raise CaseError(f"vof.{key}", getattr(self, key), "must be > 0")
+        if self.cell_size is not None and not self.cell_size > 0:
+            raise CaseError("vof.cell_size", self.cell_size, "must be > 0 m")
+        if self.surface_tension < 0 or self.c_alpha < 0:
+            raise CaseError("vof.surface_tension", self.surface_tension, "surface_tension and c_alpha must be >= 0")
+        if self.grading < 1:
+            raise CaseError("vof.grading", self.grading, "must be >= 1 (ratio of the largest to the wall cell)")
+        for key in ("n_processes", "n_correctors", "n_outer_correctors", "n_alpha_subcycles"):
+            if getattr(self, key) < 1:
+                raise CaseError(f"vof.{key}", getattr(self, key), "must be >= 1")
+        if self.min_dt >= self.max_dt:
+            raise CaseError("vof.min_dt", self.min_dt, f"must be below vof.max_dt = {self.max_dt}")
 
 
 @dataclass(frozen=True)

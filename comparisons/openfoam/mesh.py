@@ -1,0 +1,271 @@
+"""The tank mesh: a structured multi-block ``blockMesh`` in the tank frame.
+
+Each axis is cut at *breakpoints*: the tank walls, every baffle face and end,
+and (when that leaves no sliver of a cell) the still-water level and the
+dam-break column's edges, so that the initial fill and every baffle lie exactly
+on cell faces.  The blocks of this lattice become ``blockMesh`` blocks; the
+blocks inside a thick baffle are simply left out, so its faces become walls.
+A baffle thinner than a cell becomes a zero-thickness wall made by ``topoSet``
+(the faces on the plate) and ``createBaffles`` (which splits them into two wall
+patches), so every baffle kind of the case format is meshed without cutting
+cells.
+
+2D cases are one cell thick in ``z`` with ``empty`` front and back patches, and
+that cell is :attr:`VofConfig.empty_thickness` (1 m by default) thick: interFoam
+v1912 develops a checkerboard of spurious vertical velocity that scales as 1/dz
+and collapses the time step when the 2D mesh is millimetres thick (measured on
+this machine, see issue 4).  Pressures do not depend on it; forces per unit
+width would.
+
+``cell_size`` is the largest cell; ``grading > 1`` shrinks the cells of the
+segments that touch the tank walls geometrically to ``cell_size / grading`` at
+the wall.  :class:`Axis` holds every mesh-node coordinate, computed with
+``blockMesh``'s own grading rule, so probe and gauge points can be put at cell
+centres exactly.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from itertools import product
+
+import numpy as np
+
+from slosh.errors import CaseError
+from slosh.geometry import baffle_rectangle
+
+from .foamdict import Raw, number
+
+#: Two breakpoints closer than this fraction of the tank size are one.
+MERGE = 1e-9
+
+
+@dataclass
+class Axis:
+    """The mesh along one axis: block breakpoints, cells per block, grading per block."""
+
+    breaks: list[float]
+    counts: list[int]
+    gradings: list[float]
+    nodes: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        parts = [np.array([self.breaks[0]])]
+        for k, (n, g) in enumerate(zip(self.counts, self.gradings)):
+            a, b = self.breaks[k], self.breaks[k + 1]
+            parts.append(a + (b - a) * _graded_fractions(n, g)[1:])
+        self.nodes = np.concatenate(parts)
+
+    @property
+    def n_cells(self) -> int:
+        return int(sum(self.counts))
+
+    def cell_index(self, c: float) -> int:
+        """Index of the cell containing ``c`` (a point on a face goes to the cell above it)."""
+        k = int(np.searchsorted(self.nodes, c, side="right")) - 1
+        return min(max(k, 0), len(self.nodes) - 2)
+
+    def centre(self, c: float) -> float:
+        k = self.cell_index(c)
+        return 0.5 * (self.nodes[k] + self.nodes[k + 1])
+
+    def size(self, c: float) -> float:
+        k = self.cell_index(c)
+        return float(self.nodes[k + 1] - self.nodes[k])
+
+    def centres(self) -> np.ndarray:
+        return 0.5 * (self.nodes[1:] + self.nodes[:-1])
+
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.nodes)
+
+
+def _graded_fractions(n: int, ratio: float) -> np.ndarray:
+    """Node fractions of ``n`` cells with blockMesh's expansion ratio (last / first cell)."""
+    if n == 1 or abs(ratio - 1.0) < 1e-12:
+        return np.linspace(0.0, 1.0, n + 1)
+    q = ratio ** (1.0 / (n - 1))
+    return (1.0 - q ** np.arange(n + 1)) / (1.0 - q ** n)
+
+
+def build_axis(length: float, hard: list[float], soft: list[float], cell: float, grading: float) -> Axis:
+    """Cut ``[0, length]`` at the breakpoints and choose cells per segment."""
+    tol = MERGE * length
+    breaks = sorted({0.0, length, *[min(max(b, 0.0), length) for b in hard]})
+    breaks = _dedupe(breaks, tol)
+    for s in soft:
+        # a soft breakpoint (fill level) is kept only when it leaves at least half a cell either side
+        if all(abs(s - b) >= 0.5 * cell for b in breaks):
+            breaks = sorted(breaks + [s])
+    if grading > 1.0 and len(breaks) == 2:
+        breaks = [0.0, length / 2, length]          # one segment touching both walls: grade each half
+    counts, gradings = [], []
+    last = len(breaks) - 2
+    for k in range(len(breaks) - 1):
+        seg = breaks[k + 1] - breaks[k]
+        to_wall = grading > 1.0 and k in (0, last)
+        if to_wall:
+            mean = cell * (1 - 1 / grading) / math.log(grading)
+            n = max(1, round(seg / mean))
+            g = grading if k == 0 else 1.0 / grading      # small cells at the wall
+        else:
+            n, g = max(1, round(seg / cell)), 1.0
+        counts.append(int(n))
+        gradings.append(g if n > 1 else 1.0)
+    return Axis(breaks, counts, gradings)
+
+
+def _dedupe(values: list[float], tol: float) -> list[float]:
+    out: list[float] = []
+    for v in values:
+        if not out or v - out[-1] > tol:
+            out.append(v)
+    return out
+
+
+@dataclass
+class Baffles:
+    """The case's baffles split by how they are meshed."""
+
+    solid: list[tuple[float, float, float, float]]     # rectangles left out of the mesh
+    thin: list[tuple[str, float, float, float]]         # ("x" or "y", plane, start, end) zero-thickness walls
+
+
+@dataclass
+class TankMesh:
+    """Everything the generator and the sampling need to know about the mesh."""
+
+    x: Axis
+    y: Axis
+    z: Axis
+    dimension: int
+    baffles: Baffles
+    blocks: list[tuple[int, int, int]]
+
+    @property
+    def n_cells(self) -> int:
+        return sum(self.x.counts[i] * self.y.counts[j] * self.z.counts[k] for i, j, k in self.blocks)
+
+    def in_solid(self, x: float, y: float) -> bool:
+        return any(x0 < x < x1 and y0 < y < y1 for x0, x1, y0, y1 in self.baffles.solid)
+
+    def cell_centre(self, point) -> tuple[float, float, float]:
+        """Centre of the mesh cell containing ``point`` (tank frame, 3 coordinates)."""
+        return self.x.centre(point[0]), self.y.centre(point[1]), self.z.centre(point[2])
+
+
+def cell_size(case) -> float:
+    return case.vof.cell_size if case.vof.cell_size is not None else case.mps.spacing
+
+
+def plan_mesh(case) -> TankMesh:
+    """Lay out the block lattice for a case (no files written)."""
+    tank, vof = case.tank, case.vof
+    if tank.chamfers:
+        raise CaseError("tank.chamfers", [c.corner for c in tank.chamfers],
+                        "the VOF generator meshes rectangular sections only (chamfers are for the potential-flow "
+                        "reference); remove them or use another method")
+    cell = cell_size(case)
+    hx, hy, solid, thin = [], [], [], []
+    for b in tank.baffles:
+        x0, x1, y0, y1 = baffle_rectangle(b, tank)
+        if b.thickness >= cell:
+            solid.append((x0, x1, y0, y1))
+            hx += [x0, x1]
+            hy += [y0, y1]
+        elif b.orientation in ("bottom", "roof"):
+            thin.append(("x", b.position, y0, y1))
+            hx.append(b.position)
+            hy += [y0, y1]
+        else:
+            thin.append(("y", b.position, x0, x1))
+            hy.append(b.position)
+            hx += [x0, x1]
+    soft_x, soft_y = [], [case.depth]
+    if case.liquid.column is not None:
+        soft_x.append(case.liquid.column.width)
+    x = build_axis(tank.length, hx, soft_x, cell, vof.grading)
+    y = build_axis(tank.height, hy, soft_y, cell, vof.grading)
+    if case.dimension == 2:
+        z = Axis([0.0, vof.empty_thickness], [1], [1.0])
+    else:
+        z = build_axis(tank.width, [], [], cell, vof.grading)
+    baffles = Baffles(solid, thin)
+    blocks = []
+    for i, j, k in product(range(len(x.counts)), range(len(y.counts)), range(len(z.counts))):
+        xc = 0.5 * (x.breaks[i] + x.breaks[i + 1])
+        yc = 0.5 * (y.breaks[j] + y.breaks[j + 1])
+        if not any(x0 < xc < x1 and y0 < yc < y1 for x0, x1, y0, y1 in solid):
+            blocks.append((i, j, k))
+    return TankMesh(x, y, z, case.dimension, baffles, blocks)
+
+
+def block_mesh_dict(mesh: TankMesh) -> dict:
+    """``system/blockMeshDict``: the block lattice in metres; the blocks inside thick
+    baffles are omitted, every boundary face not listed is a wall (``walls``), and in
+    2D the front and back faces form the ``empty`` patch ``frontAndBack``."""
+    nx, ny, nz = len(mesh.x.breaks), len(mesh.y.breaks), len(mesh.z.breaks)
+
+    def vid(i, j, k):
+        return (k * ny + j) * nx + i
+
+    vertices = [(mesh.x.breaks[i], mesh.y.breaks[j], mesh.z.breaks[k])
+                for k in range(nz) for j in range(ny) for i in range(nx)]
+    blocks, front, back = [], [], []
+    for i, j, k in mesh.blocks:
+        v = [vid(i, j, k), vid(i + 1, j, k), vid(i + 1, j + 1, k), vid(i, j + 1, k),
+             vid(i, j, k + 1), vid(i + 1, j, k + 1), vid(i + 1, j + 1, k + 1), vid(i, j + 1, k + 1)]
+        cells = (mesh.x.counts[i], mesh.y.counts[j], mesh.z.counts[k])
+        grading = (mesh.x.gradings[i], mesh.y.gradings[j], mesh.z.gradings[k])
+        blocks.append(Raw("hex (" + " ".join(map(str, v)) + ") (" + " ".join(map(str, cells)) + ") simpleGrading ("
+                          + " ".join(_num(g) for g in grading) + ")"))
+        back.append(tuple(v[n] for n in (0, 3, 2, 1)))
+        front.append(tuple(v[n] for n in (4, 5, 6, 7)))
+    boundary = []
+    if mesh.dimension == 2:
+        boundary = [Raw("frontAndBack\n    {\n        type empty;\n        faces\n        (\n"
+                        + "".join("            (" + " ".join(map(str, f)) + ")\n" for f in front + back)
+                        + "        );\n    }")]
+    return {
+        "scale": 1,
+        "vertices": [tuple(v) for v in vertices],
+        "blocks": blocks,
+        "edges": Raw("()"),
+        "boundary": Raw("(\n    " + "\n    ".join(boundary) + "\n)") if boundary else Raw("()"),
+        "defaultPatch": {"name": "walls", "type": "wall"},
+        "mergePatchPairs": Raw("()"),
+    }
+
+
+def _num(v: float) -> str:
+    return number(v)
+
+
+def thin_baffle_dicts(mesh: TankMesh) -> tuple[dict, dict] | None:
+    """``system/topoSetDict`` and ``system/createBafflesDict`` for zero-thickness baffles.
+
+    topoSet collects, for each plate, the internal faces whose centres lie on the
+    plate (a box one micro-metre thick around its plane) into a face zone;
+    createBaffles duplicates those faces into two ``wall`` patches
+    ``baffle<k>_master`` / ``baffle<k>_slave`` so the plate separates the fluid.
+    """
+    if not mesh.baffles.thin:
+        return None
+    eps = 1e-6 * max(mesh.x.breaks[-1], mesh.y.breaks[-1])
+    zlo, zhi = mesh.z.breaks[0] - 1.0, mesh.z.breaks[-1] + 1.0
+    actions, baffles = [], {}
+    for k, (normal, plane, a, b) in enumerate(mesh.baffles.thin):
+        if normal == "x":
+            box = ((plane - eps, a + eps, zlo), (plane + eps, b - eps, zhi))
+        else:
+            box = ((a + eps, plane - eps, zlo), (b - eps, plane + eps, zhi))
+        name = f"baffle{k}"
+        actions.append({"name": f"{name}Faces", "type": "faceSet", "action": "new", "source": "boxToFace",
+                        "box": Raw(f"({_num(box[0][0])} {_num(box[0][1])} {_num(box[0][2])}) "
+                                   f"({_num(box[1][0])} {_num(box[1][1])} {_num(box[1][2])})")})
+        actions.append({"name": f"{name}Zone", "type": "faceZoneSet", "action": "new", "source": "setToFaceZone",
+                        "faceSet": f"{name}Faces"})
+        baffles[name] = {"type": "faceZone", "zoneName": f"{name}Zone",
+                         "patches": {"master": {"name": f"{name}_master", "type": "wall"},
+                                     "slave": {"name": f"{name}_slave", "type": "wall"}}}
+    return {"actions": actions}, {"internalFacesOnly": True, "baffles": baffles}
