@@ -28,7 +28,7 @@ from reference.experiments import Experiment, Series
 from slosh.results import RunResult
 
 from . import metrics
-from .frames import surge_front_history
+from .frames import column_heights, nearest_surfaces, surge_front_history
 
 SMOOTHING_MS = 5.0  # sensor-like moving average on simulated pressures: the experiment's envelope window
 THRESHOLD_FRACTION = 0.1  # an impact peak exceeds 10 % of the reference's largest pressure
@@ -66,6 +66,9 @@ class Reference:
 
     def surge_fronts(self) -> list[Series]:
         return self.experiment.of("surge_front", kind="experiment") if self.experiment is not None else []
+
+    def profiles(self) -> list[Series]:
+        return self.experiment.of("profile") if self.experiment is not None else []
 
 
 # --------------------------------------------------------------------------- case facts
@@ -186,6 +189,9 @@ def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, ca
     fronts = [s for r in references for s in r.surge_fronts()]
     if fronts:
         out["surge_front"] = _score_surge_front(run, fronts, case)
+    shapes = [s for r in references for s in r.profiles()]
+    if shapes:
+        out["profiles"] = _score_profiles(run, shapes, case)
     out["summary"] = _summary(out)
     return out
 
@@ -260,6 +266,23 @@ def _score_surge_front(run, fronts: list[Series], case) -> dict:
     return out
 
 
+def _score_profiles(run, shapes: list[Series], case, stations: int = 60) -> dict:
+    """Column heights of the particle frame nearest each published profile's instant
+    against that profile, on ``stations`` points spanning it (empty strips count as
+    dry, height 0, so a front that lags shows as an error)."""
+    spacing = case.get("mps", {}).get("spacing", 0.01)
+    frames = nearest_surfaces(run.path, [s.instant_s for s in shapes], tolerance=0.01)
+    out = {}
+    for series, frame in zip(shapes, frames):
+        if frame is None or not frame.is_particles:
+            continue
+        x = np.linspace(series.x.min(), series.x.max(), stations)
+        heights = np.nan_to_num(column_heights(frame, x, spacing), nan=0.0)
+        out[series.name] = {**metrics.profile_error(x, heights, series.y, x_b=series.x), "instant_s": series.instant_s,
+                            "frame_time_s": frame.time, "label": series.label}
+    return out
+
+
 def _safe(function, *args):
     try:
         return function(*args)
@@ -279,6 +302,9 @@ def _summary(entry: dict) -> dict:
     values = [f["relative_rms"] for f in entry["surge_front"].values() if np.isfinite(f.get("relative_rms", math.nan))]
     if values:
         return {"error": float(np.mean(values)), "error_name": "relative RMS error of the surge front"}
+    values = [f["relative_l2"] for f in entry.get("profiles", {}).values() if np.isfinite(f.get("relative_l2", math.nan))]
+    if values:
+        return {"error": float(np.mean(values)), "error_name": "mean relative L2 error of the surface profiles"}
     return {"error": math.nan, "error_name": "no reference"}
 
 

@@ -56,11 +56,22 @@ def frame_index(run_dir: str | Path) -> list[tuple[float, Path]]:
 
 
 def read_frame(time: float, path: Path) -> Frame:
+    """One snapshot: ``.vtu``/``.vtk`` through meshio, VTK XML poly data (``.vtp``, what
+    OpenFOAM's ``surfaces`` function object writes) through pyvista."""
+    if Path(path).suffix == ".vtp":
+        return _read_with_pyvista(time, path)
     import meshio  # noqa: PLC0415  (only needed with frames)
     mesh = meshio.read(path)
     cell_data = {k: np.concatenate([np.asarray(v).ravel() for v in vals]) for k, vals in mesh.cell_data.items()}
     return Frame(time, np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()},
                  [(c.type, np.asarray(c.data)) for c in mesh.cells], cell_data)
+
+
+def _read_with_pyvista(time: float, path: Path) -> Frame:
+    import pyvista  # noqa: PLC0415  (the render extra)
+    mesh = pyvista.read(path)
+    return Frame(time, np.asarray(mesh.points)[:, :2], {k: np.asarray(mesh.point_data[k]) for k in mesh.point_data},
+                 [], {k: np.asarray(mesh.cell_data[k]) for k in mesh.cell_data})
 
 
 def frame_times(run_dir) -> np.ndarray:

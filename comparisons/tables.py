@@ -117,14 +117,25 @@ def surge_front_table(scores: dict) -> Table | None:
     return table if table.rows else None
 
 
+def profile_table(scores: dict) -> Table | None:
+    table = Table("Free-surface profiles against the published shapes",
+                  ["method", "profile", "frame t (s)", "L2 (m)", "relative L2", "max |difference| (m)"],
+                  note="Column heights of the nearest particle frame on 60 stations spanning the published curve.")
+    for label, m in scores["methods"].items():
+        for name, e in m.get("profiles", {}).items():
+            table.rows.append([label, e.get("label", name), fmt(e.get("frame_time_s")), fmt(e.get("l2"), 3),
+                               pct(e.get("relative_l2")), fmt(e.get("max_abs"), 3)])
+    return table if table.rows else None
+
+
 def score_tables(scores: dict) -> list[Table]:
     names = {n for m in scores["methods"].values() for n in m["probes"]} | set(scores["reference"]["probes"])
     gauges = {n for m in scores["methods"].values() for n in m["gauges"]} | set(scores["reference"]["gauges"])
     tables = [runs_table(scores)]
     tables += [probe_table(scores, n) for n in sorted(names)]
     tables += [gauge_table(scores, n) for n in sorted(gauges)]
-    front = surge_front_table(scores)
-    return tables + ([front] if front else [])
+    extra = [surge_front_table(scores), profile_table(scores)]
+    return tables + [t for t in extra if t is not None]
 
 
 # --------------------------------------------------------------------------- rendering

@@ -97,3 +97,39 @@ def test_compare_prints_tables_and_refuses_a_missing_run(tmp_path, capsys):
     assert "not complete" in text.err
     assert main(["compare", str(tmp_path / "nothing")]) == 2
     assert "no run.json" in capsys.readouterr().err
+
+
+def write_dam_break(path, stretch=1.0):
+    """A Martin & Moyce run whose particle frames put the surge front at `stretch` times
+    the PySPH digitisation of the experiment (a lattice of fluid ending exactly there)."""
+    import meshio  # noqa: PLC0415
+    from reference.experiments import load_experiment  # noqa: PLC0415
+    case = load_case("dambreak-martin-moyce")
+    front = load_experiment("martin-moyce-1952-a2.25in").series["surge_front"]
+    l0, entries = case.mps.spacing, []
+    (path / "frames").mkdir(parents=True)
+    for k, t in enumerate(np.arange(0.0, 0.3, 0.01)):
+        z = min(stretch * np.interp(t, front.x, front.y, left=case.liquid.column.width), 0.4)
+        xs, ys = np.meshgrid(z - l0 * np.arange(int(z / l0)), l0 * (0.5 + np.arange(3)))
+        pts = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+        mesh = meshio.Mesh(pts, [("vertex", np.arange(len(pts))[:, None])],
+                           point_data={"kind": np.zeros(len(pts)), "pressure": np.zeros(len(pts))})
+        meshio.write(path / "frames" / f"f{k:03d}.vtu", mesh)
+        entries.append(f'<DataSet timestep="{t:.2f}" file="frames/f{k:03d}.vtu"/>')
+    (path / "frames.pvd").write_text("<VTKFile><Collection>" + "".join(entries) + "</Collection></VTKFile>")
+    write_table(path / "probes.csv", [0.0, 0.3], {"right_wall": [0.0, 0.0]})
+    write_json(path / "run.json", {"method": "mps", "status": "complete", "case": case.to_dict(), "wall_time_s": 5.0})
+    return path
+
+
+def test_compare_scores_the_surge_front_of_particle_frames(tmp_path, capsys):
+    exact = compare_json(capsys, write_dam_break(tmp_path / "exact"))["methods"]["mps"]["surge_front"]
+    # the frames follow the PySPH points, sampled every 10 ms and interpolated back: the
+    # error is the chord error of that sampling, well under 1 % of the front position
+    assert exact["surge_front"]["relative_rms"] < 0.01
+    assert exact["surge_front"]["n_points"] >= 5  # experiment points before the far wall, t < 0.3 s
+    # the other digitisation of the same figure differs by up to 0.09 a (README): 2-10 %
+    assert 0.01 < exact["surge_front_openmps"]["relative_rms"] < 0.1
+    far = compare_json(capsys, write_dam_break(tmp_path / "far", stretch=1.1))["methods"]["mps"]
+    assert far["surge_front"]["surge_front"]["relative_rms"] == pytest.approx(0.1, abs=0.01)
+    assert far["summary"]["error_name"] == "relative RMS error of the surge front"
