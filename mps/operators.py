@@ -83,6 +83,21 @@ def gradient_tanaka_masunaga_2010(pairs, pressure: np.ndarray, n0: float, size: 
     return dim / n0 * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
 
 
+def correction_matrix(pairs, n0: float, size: int) -> np.ndarray:
+    """Inverse of ``C_i = D/n0 sum w_ij r_ij (x) r_ij / |r_ij|^2`` (Khayyer & Gotoh 2011,
+    J. Comput. Phys. 230): multiplying a gradient by it makes the gradient exact for
+    linear fields also where the kernel is truncated (free surface, walls).  Rows
+    whose matrix is near singular (isolated particles) fall back to the identity."""
+    dim = pairs.dx.shape[1]
+    e = pairs.dx / pairs.r[:, None]
+    outer = (e[:, :, None] * e[:, None, :]).reshape(-1, dim * dim) * pairs.w_small[:, None]
+    c = dim / n0 * (scatter(pairs.i, outer, size) + scatter(pairs.j, outer, size)).reshape(size, dim, dim)
+    det = np.linalg.det(c)
+    ok = det > 0.1 ** dim
+    c[~ok] = np.eye(dim)
+    return np.linalg.inv(c)
+
+
 GRADIENTS = {
     "naive": gradient_naive,
     "koshizuka-1998": gradient_koshizuka_1998,

@@ -9,6 +9,7 @@ from __future__ import annotations
 from .operators import GRADIENTS
 from .pressure import PPE_SOURCES, PRESSURE_SOLVERS
 from .surface import FREE_SURFACE
+from .walls import WALL_PRESSURE
 from .weights import WEIGHTS
 
 REGISTRIES = {
@@ -16,6 +17,7 @@ REGISTRIES = {
     "gradient": GRADIENTS,
     "free_surface": FREE_SURFACE,
     "ppe_source": PPE_SOURCES,
+    "wall_pressure": WALL_PRESSURE,
 }
 
 DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
@@ -23,6 +25,7 @@ DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
     "gradient": "tanaka-masunaga-2010",
     "free_surface": "combined",
     "ppe_source": "mixed",
+    "wall_pressure": "koshizuka-1996",
 }
 
 __all__ = ["REGISTRIES", "DEFAULTS", "PRESSURE_SOLVERS"]

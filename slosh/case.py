@@ -146,6 +146,7 @@ class MpsConfig:
     gradient: str = "tanaka-masunaga-2010"
     free_surface: str = "combined"
     ppe_source: str = "mixed"
+    wall_pressure: str = "koshizuka-1996"
     pressure_solver: str = "amg-cg"
     gamma: float = 0.01
     beta: float = 0.97
@@ -160,6 +161,8 @@ class MpsConfig:
     collision_distance: float = 0.5
     collision_restitution: float = 0.2
     compressibility: float = 0.0
+    clamp_negative_pressure: bool = True
+    gradient_correction: bool = False
     solver_tolerance: float = 1.0e-8
     solver_max_iterations: int = 500
 

@@ -1,0 +1,74 @@
+"""Neighbour search: half pair arrays from a k-d tree with a Verlet skin.
+
+Candidate pairs are found once within ``re_laplacian + skin`` (scipy's
+``cKDTree.query_pairs``, C++, ndarray output) and reused while no fluid particle
+has moved more than ``skin / 2`` relative to the tank since the search, which
+keeps every pair within the Laplacian radius in the list.  Distances and weights
+are recomputed from the current positions every time :meth:`NeighbourList.pairs`
+is called.  Pairs between two rigid (wall/dummy) particles are excluded: their
+contributions are constant and precomputed (:func:`rigid_pairs`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass
+class Pairs:
+    i: np.ndarray        # (M,) first index (i < j)
+    j: np.ndarray        # (M,) second index
+    dx: np.ndarray       # (M, D) r_j - r_i
+    r2: np.ndarray       # (M,) squared distance
+    r: np.ndarray        # (M,) distance
+    w_small: np.ndarray  # (M,) weight at the number-density / gradient radius
+    w_lap: np.ndarray    # (M,) weight at the Laplacian radius
+
+
+def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
+    dx = positions[j] - positions[i]
+    r2 = np.einsum("md,md->m", dx, dx)
+    r = np.sqrt(r2)
+    r2 = np.maximum(r2, 1e-12 * re_small**2)
+    return Pairs(i, j, dx, r2, r, weight(r, re_small), weight(r, re_lap))
+
+
+class NeighbourList:
+    """Verlet list over all particles with fluid first (indices ``< n_fluid``)."""
+
+    def __init__(self, n_fluid: int, radius: float, skin: float):
+        self.n_fluid, self.radius, self.skin = n_fluid, radius, skin
+        self.i = self.j = None
+        self.reference = None
+        self.builds = 0
+
+    def invalidate(self) -> None:
+        self.reference = None
+
+    def update(self, positions: np.ndarray, fluid_tank_frame: np.ndarray) -> bool:
+        """Rebuild when needed; ``fluid_tank_frame`` are the fluid positions in the tank
+        frame (displacements relative to the walls).  Returns True if rebuilt."""
+        if self.reference is not None:
+            moved = np.einsum("nd,nd->n", fluid_tank_frame - self.reference, fluid_tank_frame - self.reference)
+            if moved.max(initial=0.0) < (0.5 * self.skin) ** 2:
+                return False
+        pairs = cKDTree(positions).query_pairs(self.radius + self.skin, output_type="ndarray")
+        keep = pairs[:, 0] < self.n_fluid   # i < j, so this drops rigid-rigid pairs only
+        pairs = pairs[keep]
+        # sort by i for memory locality of the scatters
+        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+        self.i = np.ascontiguousarray(pairs[order, 0]).astype(np.int64)
+        self.j = np.ascontiguousarray(pairs[order, 1]).astype(np.int64)
+        self.reference = fluid_tank_frame.copy()
+        self.builds += 1
+        return True
+
+
+def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):
+    """Pairs among rigid particles (indices ``>= n_fluid``) within ``radius``; their
+    geometry never changes, so they are found once."""
+    rigid = positions[n_fluid:]
+    pairs = cKDTree(rigid).query_pairs(radius, output_type="ndarray") + n_fluid
+    return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)

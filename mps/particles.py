@@ -1,0 +1,135 @@
+"""Initial particle layout on a square (2D) or cubic (3D) lattice of spacing ``l0``.
+
+Tank walls and baffles are solid lattice sites.  A solid site within ``1.5 l0``
+of a site inside the tank (fluid or empty) is a *wall* particle (an unknown of the
+pressure equation); a remaining solid site within the number-density radius of a
+wall particle is a *dummy* particle (it only fills the number density and takes
+the pressure of its nearest wall particle).  Wall particles sit on the wall
+surface, fluid particles one spacing inside it, so a layer of ``n`` rows of fluid
+has its free surface at ``y = n l0``.
+
+The tank's length, height and width are snapped to whole spacings and baffles to
+the lattice; the snapped geometry is recorded (``Layout.snapped``).  Thin baffles
+are at least six lattice layers thick (a wall layer and two dummy layers for each
+face, plus one), so that no pair interaction reaches through the plate at the
+Laplacian radius ``4.01 l0``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+FLUID, WALL, DUMMY = 0, 1, 2
+MIN_BAFFLE_LAYERS = 6
+
+
+@dataclass
+class Layout:
+    positions: np.ndarray        # (N, D), tank frame; fluid first, then wall, then dummy
+    kind: np.ndarray             # (N,) int8: FLUID, WALL, DUMMY
+    dummy_parent: np.ndarray     # (n_dummy,) index of the nearest wall particle of each dummy
+    snapped: dict = field(default_factory=dict)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {"fluid": int((self.kind == FLUID).sum()), "wall": int((self.kind == WALL).sum()),
+                "dummy": int((self.kind == DUMMY).sum()), "total": int(self.kind.size)}
+
+
+def _cells(length: float, spacing: float) -> int:
+    return max(1, int(round(length / spacing)))
+
+
+def _baffle_box(baffle, nx: int, ny: int, spacing: float):
+    """Lattice index ranges (inclusive) of a baffle's solid block."""
+    layers = max(MIN_BAFFLE_LAYERS, int(round(baffle.thickness / spacing)) + 1)
+    if baffle.orientation in ("bottom", "roof"):
+        k0 = int(round(baffle.position / spacing - (layers - 1) / 2))
+        extent = _cells(baffle.size, spacing)
+        ys = (0, extent) if baffle.orientation == "bottom" else (ny - extent, ny)
+        return (k0, k0 + layers - 1), ys
+    k0 = int(round(baffle.position / spacing - (layers - 1) / 2))
+    x0 = int(round(baffle.start / spacing))
+    return (x0, x0 + _cells(baffle.size, spacing)), (k0, k0 + layers - 1)
+
+
+def initial_surface(case, x: np.ndarray) -> np.ndarray:
+    """Initial free-surface elevation eta(x) above the still depth (tank frame)."""
+    amp, length = case.initial.amplitude, case.tank.length
+    if case.initial.surface == "cosine":
+        return amp * np.cos(np.pi * x / length)
+    if case.initial.surface == "tilt":
+        return amp * (1 - 2 * x / length)
+    return np.zeros_like(x)
+
+
+def build_layout(case) -> Layout:
+    """Generate fluid, wall and dummy particles for a case (tank frame)."""
+    l0 = case.mps.spacing
+    tank, dim = case.tank, case.dimension
+    nx, ny = _cells(tank.length, l0), _cells(tank.height, l0)
+    nz = _cells(tank.width, l0) if dim == 3 else 0
+    pad = 3
+    ranges = [np.arange(-pad, nx + pad + 1), np.arange(-pad, ny + pad + 1)]
+    if dim == 3:
+        ranges.append(np.arange(-pad, nz + pad + 1))
+    idx = np.stack(np.meshgrid(*ranges, indexing="ij"), axis=-1).reshape(-1, dim)
+    inside = (idx[:, 0] > 0) & (idx[:, 0] < nx) & (idx[:, 1] > 0) & (idx[:, 1] < ny)
+    if dim == 3:
+        inside &= (idx[:, 2] > 0) & (idx[:, 2] < nz)
+    solid = ~inside
+    snapped_baffles = []
+    for baffle in tank.baffles:
+        (xa, xb), (ya, yb) = _baffle_box(baffle, nx, ny, l0)
+        block = (idx[:, 0] >= xa) & (idx[:, 0] <= xb) & (idx[:, 1] >= ya) & (idx[:, 1] <= yb)
+        solid |= block
+        snapped_baffles.append({"x": [xa * l0, xb * l0], "y": [ya * l0, yb * l0]})
+    interior = ~solid & inside
+    # wall: solid within 1.5 l0 of the tank interior; dummy: solid within re of a wall particle
+    tree_interior = cKDTree(idx[interior])
+    near_interior = tree_interior.query(idx[solid], distance_upper_bound=1.5)[0] < 1.5
+    solid_idx = idx[solid]
+    wall_idx = solid_idx[near_interior]
+    rest = solid_idx[~near_interior]
+    reach = case.mps.re_number_density
+    d_wall, parent = cKDTree(wall_idx).query(rest, distance_upper_bound=reach)
+    keep = d_wall < reach
+    dummy_idx, dummy_parent = rest[keep], parent[keep]
+    fluid_idx = idx[interior & _liquid_mask(case, idx, l0)]
+    positions = np.concatenate([fluid_idx, wall_idx, dummy_idx]).astype(float) * l0
+    kind = np.concatenate([np.full(len(fluid_idx), FLUID), np.full(len(wall_idx), WALL),
+                           np.full(len(dummy_idx), DUMMY)]).astype(np.int8)
+    dummy_parent = dummy_parent + len(fluid_idx)   # global index of the parent wall particle
+    snapped = {"length": nx * l0, "height": ny * l0, "width": (nz * l0 if dim == 3 else tank.width),
+               "baffles": snapped_baffles,
+               "max_relative_change": max(abs(nx * l0 - tank.length) / tank.length,
+                                          abs(ny * l0 - tank.height) / tank.height,
+                                          abs(nz * l0 - tank.width) / tank.width if dim == 3 else 0.0)}
+    return Layout(positions, kind, dummy_parent.astype(np.int64), snapped)
+
+
+def _liquid_mask(case, idx: np.ndarray, l0: float) -> np.ndarray:
+    """Lattice sites filled with liquid: a layer of ``round(h / l0)`` rows (with the
+    initial surface shape), or a dam-break column against the left wall."""
+    x, y = idx[:, 0] * l0, idx[:, 1] * l0
+    if case.liquid.column is not None:
+        col = case.liquid.column
+        return (x <= _cells(col.width, l0) * l0 + 1e-9 * l0) & (y <= _cells(col.height, l0) * l0 + 1e-9 * l0)
+    rows = _cells(case.depth, l0)
+    surface = rows * l0 + initial_surface(case, x)
+    return y <= surface + 1e-9 * l0 + (0.5 * l0 if case.initial.surface != "flat" else 0.0)
+
+
+def wall_speed_bound(case) -> float:
+    """Largest speed of any wall point, for the Courant limit (m/s)."""
+    m = case.motion
+    lever = math.hypot(case.tank.length, case.tank.height)
+    total = 0.0
+    comps = m.components if m.kind == "combined" else ([m] if m.kind in ("surge", "sway", "heave", "roll", "pitch") else [])
+    for c in comps:
+        omega = 2 * math.pi / c.period
+        total += abs(c.amplitude) * omega * (lever if c.kind in ("roll", "pitch") else 1.0)
+    return total

@@ -1,0 +1,228 @@
+"""``slosh run CASE --method mps``: the run loop, its outputs, checkpoints and failures.
+
+Writes into the run directory (atomically): ``run.json`` (manifest),
+``probes.csv``, ``gauges.csv``, ``frames.pvd`` + ``frames/*.vtu`` and
+``checkpoint.npz``.  A checkpoint holds the whole solver state, the recorded
+series and the output schedule; the neighbour list is rebuilt after every
+checkpoint both in an uninterrupted run and after a resume, so a resumed run
+reproduces the uninterrupted one exactly.  A numerical failure stops the run with
+``status = "failed"`` and the error in the manifest, keeping what was recorded.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from slosh.errors import NumericalFailure
+from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_table
+
+from .measure import Gauges, Probes
+from .output import write_frame, write_pvd
+from .particles import DUMMY
+from .step import SKIN, MpsSolver
+
+log = logging.getLogger(__name__)
+CHECKPOINT = "checkpoint.npz"
+
+
+def case_fingerprint(case) -> str:
+    return hashlib.sha256(json.dumps(case.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+class Recorder:
+    """Sampled series and the output schedule (all part of a checkpoint)."""
+
+    def __init__(self, case):
+        self.case = case
+        self.probe_rows: list[np.ndarray] = []
+        self.gauge_rows: list[np.ndarray] = []
+        self.frames: list[tuple[float, str]] = []
+        self.next = {"sample": 0.0, "frame": 0.0, "checkpoint": case.run.checkpoint_interval or np.inf}
+        self.dt = {"min": np.inf, "max": 0.0, "sum": 0.0}
+        self.iterations = {"sum": 0, "max": 0}
+
+    def due(self, key: str, t: float) -> bool:
+        return t >= self.next[key] - 1e-12
+
+    def advance(self, key: str, interval: float, t: float) -> None:
+        if interval <= 0:
+            self.next[key] = t if key == "sample" else np.inf
+            return
+        while self.next[key] <= t + 1e-12:
+            self.next[key] += interval
+
+    def to_arrays(self) -> dict:
+        return {"probe_rows": np.array(self.probe_rows), "gauge_rows": np.array(self.gauge_rows),
+                "frames": json.dumps(self.frames), "next": json.dumps(self.next), "dt": json.dumps(self.dt),
+                "iterations": json.dumps(self.iterations)}
+
+    def from_arrays(self, data) -> None:
+        self.probe_rows = [r for r in data["probe_rows"]]
+        self.gauge_rows = [r for r in data["gauge_rows"]]
+        self.frames = [tuple(f) for f in json.loads(str(data["frames"]))]
+        self.next = json.loads(str(data["next"]))
+        self.dt = json.loads(str(data["dt"]))
+        self.iterations = json.loads(str(data["iterations"]))
+
+
+class MpsRun:
+    def __init__(self, case, out: Path, progress=None, label: str | None = None):
+        self.case, self.out, self.progress, self.label = case, Path(out), progress, label
+        self.wall_start = time.perf_counter()
+        setup0 = time.perf_counter()
+        self.solver = MpsSolver(case)
+        self.setup_s = time.perf_counter() - setup0
+        self.probes = Probes(self.solver)
+        self.gauges = Gauges(self.solver)
+        self.rec = Recorder(case)
+        self.output_s = 0.0
+        self.status, self.error = "running", None
+
+    # ------------------------------------------------------------------ outputs
+    def sample(self) -> None:
+        s = self.solver
+        self.rec.probe_rows.append(np.concatenate([[s.t], self.probes(s.t)]))
+        self.rec.gauge_rows.append(np.concatenate([[s.t], self.gauges(s.t, s.fluid_tank_frame())]))
+
+    def frame(self) -> None:
+        s = self.solver
+        frames_dir = self.out / "frames"
+        frames_dir.mkdir(parents=True, exist_ok=True)
+        name = f"frames/frame_{len(self.rec.frames):05d}.vtu"
+        keep = s.kind != DUMMY
+        write_frame(self.out / name, s.position[keep], {
+            "pressure": s.pressure[keep], "velocity": s.velocity[keep], "kind": s.kind[keep].astype(np.int32),
+            "free_surface": s.surface[keep].astype(np.int32)})
+        self.rec.frames.append((s.t, name))
+        write_pvd(self.out / "frames.pvd", self.rec.frames)
+
+    def write_series(self) -> None:
+        for path, names, rows in ((PROBES, self.probes.names, self.rec.probe_rows),
+                                  (GAUGES, self.gauges.names, self.rec.gauge_rows)):
+            data = np.array(rows).reshape(-1, 1 + len(names))
+            write_table(self.out / path, data[:, 0], {n: data[:, k + 1] for k, n in enumerate(names)})
+
+    def checkpoint(self) -> None:
+        state = self.solver.state()
+        arrays = {k: np.asarray(v) for k, v in state.items()}
+        arrays.update(self.rec.to_arrays())
+        arrays["fingerprint"] = np.array(case_fingerprint(self.case))
+        tmp = self.out / f".{CHECKPOINT}.tmp.npz"
+        np.savez(tmp, **arrays)
+        tmp.replace(self.out / CHECKPOINT)
+        self.solver.neighbours.invalidate()
+
+    def restore(self) -> bool:
+        path = self.out / CHECKPOINT
+        if not path.exists():
+            return False
+        with np.load(path) as data:
+            if str(data["fingerprint"]) != case_fingerprint(self.case):
+                from slosh.errors import CaseError  # noqa: PLC0415
+                raise CaseError("--resume", str(self.out), "the checkpoint there belongs to a different case or settings")
+            self.solver.restore({k: data[k] for k in ("t", "step", "position", "velocity", "pressure", "surface", "dt_last")})
+            self.rec.from_arrays(data)
+        log.info("resumed from t = %.4f s, step %d", self.solver.t, self.solver.step_count)
+        return True
+
+    def manifest(self) -> dict:
+        s, rec = self.solver, self.rec
+        steps = max(s.step_count, 1)
+        wall = time.perf_counter() - self.wall_start
+        phases = dict(s.timings)
+        phases["output"] = self.output_s
+        phases["setup"] = self.setup_s
+        stepping = sum(v for k, v in phases.items() if k not in ("output", "setup"))
+        counts = s.layout.counts
+        return {
+            "method": "mps", "label": self.label or "mps", "status": self.status, "error": self.error,
+            "case": self.case.to_dict(), "case_fingerprint": case_fingerprint(self.case),
+            "variants": {k: getattr(self.case.mps, k) for k in
+                         ("weight", "gradient", "free_surface", "ppe_source", "wall_pressure", "gradient_correction",
+                          "collision", "clamp_negative_pressure", "compressibility", "gamma")},
+            "resolution": {"spacing": s.l0, "particles": counts},
+            "geometry_snapped": s.layout.snapped,
+            "reference_values": {"n0": s.ref.n0, "n0_laplacian": s.ref.n0_laplacian, "lambda": s.ref.lam, "f0": s.ref.f0},
+            "solver": {"pressure_solver": self.case.mps.pressure_solver, "tolerance": self.case.mps.solver_tolerance,
+                       "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
+                       "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {SKIN} l0",
+                       "neighbour_builds": s.neighbours.builds,
+                       "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
+            "steps": s.step_count, "simulated_time_s": s.t,
+            "dt": {"min": rec.dt["min"] if s.step_count else None, "max": rec.dt["max"],
+                   "mean": rec.dt["sum"] / steps},
+            "wall_time_s": wall, "time_per_phase_s": phases,
+            "particle_steps_per_s": counts["total"] * s.step_count / stepping if stepping > 0 else None,
+            "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "blas": [{"api": p.get("internal_api"), "threads": p.get("num_threads")} for p in threadpool_info()],
+            "versions": versions(),
+            "outputs": {"probes": PROBES, "gauges": GAUGES, "frames": "frames.pvd",
+                        "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)"}},
+        }
+
+    def save(self) -> None:
+        t0 = time.perf_counter()
+        self.write_series()
+        write_json(self.out / MANIFEST, self.manifest())
+        self.output_s += time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ loop
+    def run(self, resume: bool = False, max_steps: int | None = None) -> dict:
+        self.out.mkdir(parents=True, exist_ok=True)
+        cfg = self.case.run
+        if not (resume and self.restore()):
+            (self.out / CHECKPOINT).unlink(missing_ok=True)
+            self._outputs()
+        s, rec = self.solver, self.rec
+        try:
+            while s.t < cfg.duration - 1e-12 and (max_steps is None or s.step_count < max_steps):
+                stats = s.step()
+                rec.dt["min"] = min(rec.dt["min"], stats.dt)
+                rec.dt["max"] = max(rec.dt["max"], stats.dt)
+                rec.dt["sum"] += stats.dt
+                rec.iterations["sum"] += stats.iterations
+                rec.iterations["max"] = max(rec.iterations["max"], stats.iterations)
+                self._outputs()
+                if self.progress:
+                    self.progress(s.t, s.step_count, f"PPE it {stats.iterations}")
+        except NumericalFailure as exc:
+            self.status, self.error = "failed", str(exc)
+            self.save()
+            log.error("MPS run stopped: %s (results so far kept in %s)", exc, self.out)
+            raise
+        self.status = "complete"
+        self.save()
+        return self.manifest()
+
+    def _outputs(self) -> None:
+        t0 = time.perf_counter()
+        s, rec, cfg = self.solver, self.rec, self.case.run
+        if rec.due("sample", s.t):
+            self.sample()
+            rec.advance("sample", cfg.probe_interval, s.t)
+        if cfg.frame_interval > 0 and rec.due("frame", s.t):
+            self.frame()
+            rec.advance("frame", cfg.frame_interval, s.t)
+        if rec.due("checkpoint", s.t) and s.step_count > 0:
+            self.output_s += time.perf_counter() - t0
+            self.save()
+            self.checkpoint()
+            rec.advance("checkpoint", cfg.checkpoint_interval, s.t)
+            return
+        self.output_s += time.perf_counter() - t0
+
+
+def run_case(case, out, resume: bool = False, progress=None, max_steps: int | None = None,
+             label: str | None = None, **options) -> dict:
+    """Run the MPS method on ``case`` and write its results into ``out``."""
+    if options:
+        log.debug("ignoring options not used by MPS: %s", sorted(options))
+    with threadpool_limits(limits=1):
+        return MpsRun(case, Path(out), progress, label).run(resume=resume, max_steps=max_steps)

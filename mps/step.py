@@ -1,0 +1,245 @@
+"""One semi-implicit MPS time step (thesis 2.2.6), assembled from the chosen variants.
+
+1. ``u* = u^n + dt (nu <lap u^n> + g)``, ``r* = r^n + dt u*`` (fluid only); walls
+   move rigidly to ``t^{n+1}``; optional collision model at ``r*``.
+2. Neighbours and ``n*`` at ``r*``.
+3. Free-surface detection; ``P = 0`` there.
+4. Pressure Poisson equation for ``P^{n+1}`` (source term by name).
+5. ``<grad P^{n+1}>`` at ``r*`` (gradient model by name).
+6. ``u^{n+1} = u* - dt/rho <grad P>``, ``r^{n+1} = r* + dt (u^{n+1} - u*)``.
+
+The weight, gradient, surface detector, source term and linear solver are looked
+up once in the registries and bound into :class:`MpsSolver`; the loop itself has
+no variant ``if``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+
+from slosh.errors import NumericalFailure
+from slosh.motion import TankMotion
+
+from . import operators as ops
+from .lattice import reference_values
+from .neighbours import NeighbourList, Pairs, make_pairs
+from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
+from .pressure import NEEDS_DIVERGENCE, assemble, solve
+from .surface import NEEDS_ASYMMETRY
+from .variants import REGISTRIES
+
+SKIN = 0.3  # Verlet skin, in spacings
+
+
+@dataclass
+class StepStats:
+    dt: float
+    iterations: int
+    residual: float
+    unknowns: int
+    surface: int
+    rebuilt: bool
+
+
+class MpsSolver:
+    """State and step of an MPS simulation of one case (inertial frame)."""
+
+    def __init__(self, case):
+        self.case = case
+        cfg = case.mps
+        self.cfg = cfg
+        self.l0 = cfg.spacing
+        self.dim = case.dimension
+        self.rho = case.liquid.density
+        self.nu = case.liquid.viscosity
+        self.gravity = np.zeros(self.dim)
+        self.gravity[1] = -case.liquid.gravity
+        self.weight = REGISTRIES["weight"][cfg.weight]
+        self.gradient = REGISTRIES["gradient"][cfg.gradient]
+        self.detect_surface = REGISTRIES["free_surface"][cfg.free_surface]
+        self.source = REGISTRIES["ppe_source"][cfg.ppe_source]
+        self.need_asym = cfg.free_surface in NEEDS_ASYMMETRY
+        self.need_div = cfg.ppe_source in NEEDS_DIVERGENCE
+        self.re_s = cfg.re_number_density * self.l0
+        self.re_l = cfg.re_laplacian * self.l0
+        self.ref = reference_values(self.weight, self.dim, self.l0, cfg.re_number_density, cfg.re_laplacian)
+        self.layout = build_layout(case)
+        self.kind = self.layout.kind
+        self.n_fluid = int((self.kind == FLUID).sum())
+        self.n_active = int((self.kind != DUMMY).sum())   # fluid + wall, the PPE candidates
+        self.size = self.kind.size
+        self.motion = TankMotion(case)
+        self.rigid_tank = self.layout.positions[self.n_fluid:].copy()
+        self.dummy_parent = self.layout.dummy_parent
+        self.walls = REGISTRIES["wall_pressure"][cfg.wall_pressure](self)
+        self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0)
+        self.timings = defaultdict(float)
+        self.iterations_total = 0
+        self.reset(0.0)
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, t: float) -> None:
+        """Initial state: fluid at rest with hydrostatic pressure as the first guess."""
+        self.t = t
+        self.step_count = 0
+        self.position = self.motion.to_inertial(self.layout.positions, t)
+        self.velocity = np.zeros_like(self.position)
+        self._move_walls(t)
+        y = self.layout.positions[:, 1]
+        top = y[self.kind == FLUID].max(initial=0.0)
+        self.pressure = np.where(self.kind != DUMMY, self.rho * self.case.liquid.gravity * np.maximum(top - y, 0), 0.0)
+        self.surface = np.zeros(self.size, dtype=bool)
+        self.dt_last = 0.0
+
+    def state(self) -> dict:
+        return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
+                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last}
+
+    def restore(self, state: dict) -> None:
+        self.t = float(state["t"])
+        self.step_count = int(state["step"])
+        for key in ("position", "velocity", "pressure", "surface"):
+            setattr(self, key, np.array(state[key]))
+        self.dt_last = float(state["dt_last"])
+        self.neighbours.invalidate()
+
+    # ------------------------------------------------------------------ pieces
+    def _move_walls(self, t: float) -> None:
+        rigid = self.motion.to_inertial(self.rigid_tank, t)
+        self.position[self.n_fluid:] = rigid
+        self.velocity[self.n_fluid:] = self.motion.velocity(rigid, t)
+
+    def fluid_tank_frame(self, t: float | None = None) -> np.ndarray:
+        return self.motion.to_tank(self.position[:self.n_fluid], self.t if t is None else t)
+
+    def time_step(self) -> float:
+        """Courant-limited step ``C l0 / max(|u|, wall speed, sqrt(g h))``, capped at dt_max."""
+        if self.cfg.dt > 0:
+            return self.cfg.dt
+        u = math.sqrt(float(np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid]).max(initial=0)))
+        scale = max(u, wall_speed_bound(self.case), math.sqrt(self.case.liquid.gravity * self.case.depth))
+        dt = self.cfg.courant * self.l0 / scale
+        viscous = 0.25 * self.l0**2 / self.nu / self.dim
+        return min(dt, viscous, self.cfg.dt_max)
+
+    def _pairs(self, t: float) -> tuple[Pairs, bool]:
+        t0 = time.perf_counter()
+        rebuilt = self.neighbours.update(self.position, self.fluid_tank_frame(t))
+        pairs = make_pairs(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s, self.re_l)
+        self.timings["neighbours"] += time.perf_counter() - t0
+        return pairs, rebuilt
+
+    def _collisions(self, pairs: Pairs, dt: float) -> None:
+        """Koshizuka et al. (1998) collision model: approaching pairs closer than
+        ``collision_distance l0`` exchange normal momentum with restitution ``e``."""
+        close = (pairs.r < self.cfg.collision_distance * self.l0) & (self.kind[pairs.j] != DUMMY)
+        if not close.any():
+            return
+        i, j = pairs.i[close], pairs.j[close]
+        n = pairs.dx[close] / pairs.r[close, None]
+        vn = np.einsum("md,md->m", self.velocity[j] - self.velocity[i], n)
+        approaching = vn < 0
+        i, j, n, vn = i[approaching], j[approaching], n[approaching], vn[approaching]
+        rigid = j >= self.n_fluid
+        factor = (1 + self.cfg.collision_restitution) * np.where(rigid, 1.0, 0.5)
+        impulse = (factor * vn)[:, None] * n
+        du = ops.scatter(i, impulse, self.size)
+        du -= ops.scatter(j[~rigid], impulse[~rigid], self.size)
+        du[self.n_fluid:] = 0.0
+        self.velocity[:self.n_fluid] += du[:self.n_fluid]
+        self.position[:self.n_fluid] += dt * du[:self.n_fluid]
+
+    def _pressure(self, pairs: Pairs, dt: float) -> tuple:
+        t0 = time.perf_counter()
+        n_star = ops.number_density(pairs, self.size, self.walls.rigid_n)
+        asym = ops.asymmetry(pairs, self.ref.n0, self.size) if self.need_asym else np.zeros((self.size, self.dim))
+        active = slice(0, self.n_active)
+        surface_active = self.detect_surface(n_star[active], asym[active], self.kind[active] == WALL, self.cfg, self.ref)
+        surface = np.zeros(self.size, dtype=bool)
+        surface[active] = surface_active
+        div = ops.divergence(pairs, self.velocity, self.ref.n0, self.size) if self.need_div else None
+        rhs = self.source(n_star, div, self.rho, dt, self.ref.n0, self.cfg.gamma)
+        t1 = time.perf_counter()
+        self.timings["operators"] += t1 - t0
+        pi, pj, w, unknown = self.walls.laplacian_system(pairs, surface)
+        coefficient = 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian)
+        diag_extra = self.rho * self.cfg.compressibility / dt**2
+        matrix, rows = assemble(pi, pj, w, unknown, diag_extra, coefficient, self.size)
+        t2 = time.perf_counter()
+        self.timings["pressure_assembly"] += t2 - t1
+        pressure = np.zeros(self.size)
+        info = None
+        if rows.size:
+            x, info = solve(self.cfg.pressure_solver, matrix, -rhs[rows], self.pressure[rows],
+                            self.cfg.solver_tolerance, self.cfg.solver_max_iterations, self.t, self.step_count)
+            pressure[rows] = x
+        self.timings["pressure_solve"] += time.perf_counter() - t2
+        if self.cfg.clamp_negative_pressure:
+            np.maximum(pressure, 0.0, out=pressure)
+        t3 = time.perf_counter()
+        self.walls.rigid_pressure(pairs, pressure, self.t + dt)
+        if self.cfg.clamp_negative_pressure:
+            np.maximum(pressure, 0.0, out=pressure)
+        self.timings["motion_walls"] += time.perf_counter() - t3
+        return pressure, surface, info, rows.size
+
+    # ------------------------------------------------------------------ the step
+    def step(self) -> StepStats:
+        dt = self.time_step()
+        nf = self.n_fluid
+        pairs, rebuilt = self._pairs(self.t)
+        t0 = time.perf_counter()
+        lap_mask = self.kind[pairs.j] != DUMMY
+        lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size, lap_mask)
+        self.velocity[:nf] += dt * (self.nu * lap_u[:nf] + self.gravity)
+        self.position[:nf] += dt * self.velocity[:nf]
+        self.timings["operators"] += time.perf_counter() - t0
+        t_new = self.t + dt
+        t0 = time.perf_counter()
+        self._move_walls(t_new)
+        self.timings["motion_walls"] += time.perf_counter() - t0
+        pairs, rebuilt2 = self._pairs(t_new)
+        if self.cfg.collision:
+            t0 = time.perf_counter()
+            self._collisions(pairs, dt)
+            pairs = make_pairs(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
+            self.timings["operators"] += time.perf_counter() - t0
+        pressure, surface, info, unknowns = self._pressure(pairs, dt)
+        t0 = time.perf_counter()
+        grad = self.gradient(pairs, pressure, self.ref.n0, self.size)[:nf]
+        if self.cfg.gradient_correction:
+            grad = np.einsum("nij,nj->ni", ops.correction_matrix(pairs, self.ref.n0, self.size)[:nf], grad)
+        correction = -dt / self.rho * grad
+        self.velocity[:nf] += correction
+        self.position[:nf] += dt * correction
+        self.timings["operators"] += time.perf_counter() - t0
+        self.pressure, self.surface = pressure, surface
+        self.t, self.dt_last = t_new, dt
+        self.step_count += 1
+        self._check(t_new)
+        it = info.iterations if info else 0
+        self.iterations_total += it
+        return StepStats(dt, it, info.residual if info else 0.0, unknowns, int(surface.sum()), rebuilt or rebuilt2)
+
+    def _check(self, t: float) -> None:
+        """Stop on NaN/Inf or fluid particles that left the tank."""
+        nf = self.n_fluid
+        bad = ~np.isfinite(self.position[:nf]).all(axis=1) | ~np.isfinite(self.velocity[:nf]).all(axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise NumericalFailure(f"NaN/Inf in {int(bad.sum())} fluid particles (first: particle {k})", t, self.step_count)
+        if not np.isfinite(self.pressure).all():
+            raise NumericalFailure("NaN/Inf in the pressure", t, self.step_count)
+        tank = self.motion.to_tank(self.position[:nf], t)
+        size = self.layout.snapped
+        extent = [size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else [])
+        margin = 1.0 * self.l0
+        out = ((tank < -margin) | (tank > np.array(extent) + margin)).any(axis=1)
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise NumericalFailure(f"{int(out.sum())} fluid particles left the tank (first: particle {k} at "
+                                   f"{np.round(tank[k], 4).tolist()} m in the tank frame)", t, self.step_count)

@@ -1,0 +1,110 @@
+"""Wall boundary conditions for the pressure, registry ``wall_pressure``.
+
+- ``koshizuka-1996`` (the thesis's, MLParticle-SJTU's): wall particles are unknowns
+  of the pressure equation like fluid particles (one-sided Laplacian), dummy
+  particles take the pressure of their nearest wall particle.
+- ``adami-2012`` (Adami, Hu & Adams 2012, J. Comput. Phys. 231, the standard of
+  incompressible SPH): only fluid particles are unknowns; every wall and dummy
+  particle gets the kernel-weighted fluid pressure extrapolated hydrostatically,
+  ``P_w = sum_f w_wf [P_f + rho (g - a_w).(r_w - r_f)] / sum_f w_wf``, with
+  ``a_w`` the wall's acceleration; a rigid particle without fluid neighbours takes
+  its nearest wall particle's value continued hydrostatically (0 when dry).
+
+Each class supplies the constant number density of rigid-rigid pairs, the pair
+list of the pressure Laplacian with the unknown mask, and the rigid pressures
+after the solve.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import operators as ops
+from .neighbours import make_pairs, rigid_pairs
+from .particles import DUMMY, FLUID, WALL
+
+
+class _Walls:
+    def __init__(self, solver):
+        self.s = solver
+        pos = solver.layout.positions
+        ri, rj = rigid_pairs(pos, solver.n_fluid, solver.re_l)
+        pairs = make_pairs(ri, rj, pos, solver.weight, solver.re_s, solver.re_l)
+        self.rigid_n = ops.number_density(pairs, solver.size)
+        self._rigid = (ri, rj, pairs)
+
+
+class PpeWalls(_Walls):
+    """Wall particles in the pressure equation (Koshizuka & Oka 1996; thesis 2.2)."""
+
+    def __init__(self, solver):
+        super().__init__(solver)
+        ri, rj, pairs = self._rigid
+        kind = solver.kind
+        both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (pairs.w_lap > 0)
+        self.rigid_lap = (ri[both_wall], rj[both_wall], pairs.w_lap[both_wall])
+
+    def laplacian_system(self, pairs, surface):
+        kind = self.s.kind
+        unknown = (kind != DUMMY) & ~surface
+        lap = (kind[pairs.j] != DUMMY) & (pairs.w_lap > 0)
+        ri, rj, rw = self.rigid_lap
+        return (np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]),
+                np.concatenate([pairs.w_lap[lap], rw]), unknown)
+
+    def rigid_pressure(self, pairs, pressure, t):
+        s = self.s
+        pressure[s.n_active:] = pressure[s.dummy_parent]
+
+
+class ExtrapolatedWalls(_Walls):
+    """Hydrostatically extrapolated wall pressure (Adami, Hu & Adams 2012)."""
+
+    def __init__(self, solver):
+        super().__init__(solver)
+        s = solver
+        n_wall = s.n_active - s.n_fluid
+        parent = np.concatenate([np.arange(s.n_fluid, s.n_active), s.dummy_parent])
+        self.parent = parent                         # per rigid particle (global index)
+        self.offset_tank = s.rigid_tank - s.layout.positions[parent]   # r - r_parent, tank frame
+        self.n_wall = n_wall
+
+    def laplacian_system(self, pairs, surface):
+        kind = self.s.kind
+        unknown = (kind == FLUID) & ~surface
+        lap = (pairs.j < self.s.n_fluid) & (pairs.w_lap > 0)
+        return pairs.i[lap], pairs.j[lap], pairs.w_lap[lap], unknown
+
+    def _effective_gravity(self, t: float, h: float = 1e-5) -> np.ndarray:
+        """``g - a`` at every rigid particle (inertial frame), ``a`` by central differences."""
+        s = self.s
+        m = s.motion
+        v_plus = m.velocity(m.to_inertial(s.rigid_tank, t + h), t + h)
+        v_minus = m.velocity(m.to_inertial(s.rigid_tank, max(t - h, 0.0)), max(t - h, 0.0))
+        acc = (v_plus - v_minus) / (t + h - max(t - h, 0.0))
+        return s.gravity - acc
+
+    def rigid_pressure(self, pairs, pressure, t):
+        s = self.s
+        nf = s.n_fluid
+        g_eff = self._effective_gravity(t)
+        near = (pairs.j >= nf) & (pairs.w_small > 0)
+        i, j, w = pairs.i[near], pairs.j[near], pairs.w_small[near]
+        # r_w - r_f = -dx for the pair (fluid i, rigid j)
+        head = np.einsum("md,md->m", g_eff[j - nf], -pairs.dx[near])
+        num = np.bincount(j - nf, w * (pressure[i] + s.rho * head), minlength=s.size - nf)
+        den = np.bincount(j - nf, w, minlength=s.size - nf)
+        rigid = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
+        # particles without fluid neighbours: nearest wall particle, continued hydrostatically
+        missing = np.isnan(rigid)
+        if missing.any():
+            R = s.motion.rotation(t)
+            parent_value = rigid[self.parent[missing] - nf]
+            head = np.einsum("md,md->m", g_eff[missing], self.offset_tank[missing] @ R.T)
+            rigid[missing] = np.where(np.isnan(parent_value), 0.0, parent_value + s.rho * head)
+        pressure[nf:] = rigid
+
+
+WALL_PRESSURE = {
+    "koshizuka-1996": PpeWalls,
+    "adami-2012": ExtrapolatedWalls,
+}
