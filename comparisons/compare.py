@@ -218,7 +218,8 @@ def _score_probe(run, name, ref, period, smoothing_ms) -> dict:
 
 
 def _peak_errors(peaks: dict, ref: dict, t_end: float) -> dict:
-    """Relative errors ``(method - reference) / reference`` of the peak statistics over
+    """Relative errors ``(method - reference) / reference`` of the peak statistics (and
+    the time shift of each first impact, s, > 0 when the method's comes later) over
     the cycles that the run covers (entirely, or at least up to a tenth of a period past
     the reference's peak in that cycle), so that a run shorter than the experiment is
     compared on its own cycles only; and per cycle for the reference's first peaks."""
@@ -232,9 +233,12 @@ def _peak_errors(peaks: dict, ref: dict, t_end: float) -> dict:
     theirs = dict(zip(ref["cycle_index"], ref["peaks"]))
     a = metrics.peak_statistics([v for k, v in mine.items() if k in covered])
     b = metrics.peak_statistics([v for k, v in theirs.items() if k in covered])
-    first = [rel(mine.get(k, math.nan), theirs[k]) for k in ref["cycle_index"][:len(ref["first"])] if k in covered]
+    mine_time = dict(zip(peaks["cycle_index"], peaks["times_s"]))
+    firsts = [k for k in ref["cycle_index"][:len(ref["first"])] if k in covered]
     return {"mean": rel(a["mean"], b["mean"]), "median": rel(a["median"], b["median"]), "max": rel(a["max"], b["max"]),
-            "count": sum(k in covered for k in mine) - sum(k in covered for k in theirs), "first": first,
+            "count": sum(k in covered for k in mine) - sum(k in covered for k in theirs),
+            "first": [rel(mine.get(k, math.nan), theirs[k]) for k in firsts],
+            "first_time_shift_s": [mine_time.get(k, math.nan) - ref_time[k] for k in firsts],
             "cycles": sorted(covered)}
 
 

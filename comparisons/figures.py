@@ -142,6 +142,7 @@ def probe_figure(name: str, runs: list, labels: list[str], experiment_series, sc
     ref = scores["reference"]["probes"].get(name, {}).get("peaks")
     ends = [float(r.probe_t[-1]) for r in runs if name in r.probes and r.probe_t.size]
     zooms = [t for t in (ref["times_s"] if ref else []) if not ends or t <= max(ends)][:4]
+    windows = _zoom_windows(name, ref, zooms, labels, scores)
     fig = plt.figure(figsize=(11, 6.2 if zooms else 3.6))
     grid = fig.add_gridspec(2 if zooms else 1, max(len(zooms), 1), height_ratios=[1.3, 1] if zooms else [1])
     main = fig.add_subplot(grid[0, :])
@@ -163,9 +164,9 @@ def probe_figure(name: str, runs: list, labels: list[str], experiment_series, sc
                     ax.plot(peaks["times_s"], peaks["peaks"], "v", color=colour(run.method, k), ms=6)
     if ref:
         main.plot(ref["times_s"], ref["peaks"], "kv", ms=7, mfc="none", label="reference impacts")
-    for ax, t0 in zip(axes[1:], zooms):
-        ax.set_xlim(t0 - 0.08, t0 + 0.12)
-        ax.set_title(f"impact at {t0:.3f} s", fontsize=8)
+    for ax, t0, (lo, hi) in zip(axes[1:], zooms, windows):
+        ax.set_xlim(lo, hi)
+        ax.set_title(f"reference impact at {t0:.3f} s", fontsize=8)
         ax.tick_params(labelsize=7)
     main.set_xlabel("t (s)")
     main.set_ylabel("gauge pressure (Pa)")
@@ -173,6 +174,21 @@ def probe_figure(name: str, runs: list, labels: list[str], experiment_series, sc
     main.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     return png(fig)
+
+
+def _zoom_windows(name, ref, zooms, labels, scores) -> list[tuple[float, float]]:
+    """Time windows around each reference impact that also hold the methods' peaks of
+    the same cycle (a method whose impacts come early or late stays in view)."""
+    out = []
+    for t0 in zooms:
+        cycle = ref["cycle_index"][ref["times_s"].index(t0)]
+        times = [t0]
+        for label in labels:
+            peaks = scores["methods"].get(label, {}).get("probes", {}).get(name, {}).get("peaks")
+            if peaks and cycle in peaks["cycle_index"]:
+                times.append(peaks["times_s"][peaks["cycle_index"].index(cycle)])
+        out.append((min(times) - 0.08, max(times) + 0.12))
+    return out
 
 
 def _envelope_band(series):

@@ -75,6 +75,11 @@ def _split(frame: Frame | None):
 def _pyvista_image(outline, fluid, pressure, walls, clim, interface_colour, width: int = 720) -> np.ndarray:
     import pyvista as pv  # noqa: PLC0415  (optional: the render extra)
     pv.OFF_SCREEN = True
+    try:  # VTK reports the missing X display on stderr although rendering works
+        from vtkmodules.vtkCommonCore import vtkLogger  # noqa: PLC0415
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    except ImportError:
+        pass
 
     def lift(xy):
         return np.column_stack([xy, np.zeros(len(xy))])
@@ -147,7 +152,8 @@ def snapshot_figure(case, instants: list[float], columns: dict[str, list[Frame |
                 if frame is None:
                     ax.text(0.5, 0.5, "no snapshot stored", transform=ax.transAxes, ha="center", color="0.4")
             ax.set_title(f"{label}, t = {t:.3f} s", fontsize=9)
-    fig.colorbar(ScalarMappable(Normalize(*clim), "viridis"), ax=axes, shrink=0.6, label="particle pressure (Pa)")
+    if pressures:
+        fig.colorbar(ScalarMappable(Normalize(*clim), "viridis"), ax=axes, shrink=0.6, label="particle pressure (Pa)")
     return png(fig), note
 
 

@@ -38,6 +38,10 @@ def pct(value) -> str:
     return f"{100 * value:+.1f} %"
 
 
+def _signed(value) -> str:
+    return f"{value:+.3f}" if value is not None and math.isfinite(value) else "-"
+
+
 def _resolution(res: dict) -> str:
     parts = []
     for key, value in res.items():
@@ -67,12 +71,14 @@ def probe_table(scores: dict, name: str) -> Table:
             f"pressures smoothed over {fmt(settings.get('smoothing_ms'))} ms (a sensor); experiment envelopes as published. "
             "Errors compare the cycles each run covers; the reference row shows its whole record.")
     table = Table(f"Probe {name}: impact peaks (Pa)", ["method", "against", "impacts", "mean", "median", "std", "max",
-                                                      "err mean", "err median", "err max", "first impacts: rel. error"],
+                                                      "err mean", "err median", "err max", "first impacts: rel. error",
+                                                      "first impacts: time shift (s)"],
                   note=note)
     if ref:
         p = ref["peaks"]
         table.rows.append([f"{ref['source']} (reference)", "-", fmt(p["count"]), fmt(p["mean"]), fmt(p["median"]),
-                           fmt(p["std"]), fmt(p["max"]), "", "", "", ", ".join(fmt(v) for v in p["first"])])
+                           fmt(p["std"]), fmt(p["max"]), "", "", "", ", ".join(fmt(v) for v in p["first"]),
+                           ", ".join(f"{v:.3f}" for v in p["times_s"][:len(p["first"])])])
         table.note += f" Threshold {fmt(p['threshold'])} Pa (10 % of the reference's largest)."
     for label, m in scores["methods"].items():
         entry = m["probes"].get(name)
@@ -81,7 +87,8 @@ def probe_table(scores: dict, name: str) -> Table:
         p, err = entry["peaks"], entry.get("relative_error", {})
         table.rows.append([label, entry.get("source") or "-", fmt(p["count"]), fmt(p["mean"]), fmt(p["median"]),
                            fmt(p["std"]), fmt(p["max"]), pct(err.get("mean")), pct(err.get("median")),
-                           pct(err.get("max")), ", ".join(pct(v) for v in err.get("first", [])) or "-"])
+                           pct(err.get("max")), ", ".join(pct(v) for v in err.get("first", [])) or "-",
+                           ", ".join(_signed(v) for v in err.get("first_time_shift_s", [])) or "-"])
     return table
 
 

@@ -16,6 +16,7 @@ The main job of the suite:
 from __future__ import annotations
 
 import json
+import logging
 import math
 import shutil
 import sys
@@ -121,6 +122,8 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None)
 
 # --------------------------------------------------------------------------- main
 def main(args) -> int:
+    if getattr(args, "verbose", 0) < 2:  # finite-element assembly logs every matrix at INFO
+        logging.getLogger("skfem").setLevel(logging.WARNING)
     base = load_case(args.case)
     overrides = [f"{k}={v}" for k, v in quick_overrides(base).items()] if args.quick else []
     overrides += list(args.set)
