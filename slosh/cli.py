@@ -76,7 +76,9 @@ def cases_main(args) -> int:
 
 
 # ------------------------------------------------------------------ entry point
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The full parser; with ``command``, only that subcommand's module is imported
+    (the others get a bare entry), so that a quick command starts quickly."""
     parser = argparse.ArgumentParser(prog="slosh", description="Verification suite for liquid-sloshing simulations")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -84,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "run":
             add_run_arguments(sub.add_parser(name, help=help_text))
             continue
-        if name == "cases":
+        if name == "cases" or (command is not None and name != command):
             sub.add_parser(name, help=help_text)
             continue
         try:
@@ -98,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    parser = build_parser(words[0] if words and words[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose + 1, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
