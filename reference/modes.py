@@ -45,6 +45,8 @@ from slosh.errors import CaseError
 from . import mesh as meshing
 
 log = logging.getLogger(__name__)
+if logging.getLogger("skfem").level == logging.NOTSET:
+    logging.getLogger("skfem").setLevel(logging.WARNING)  # one INFO line per assembly is noise here
 
 #: default mesh: base cells along the length (2D: plain rectangle / graded section; 3D),
 #: the most grading refinements near a singular point

@@ -1,0 +1,268 @@
+"""Linear forced sloshing in a rectangular tank by modal superposition.
+
+Tank frame, ``x`` from the left wall, ``y`` up from the bottom, still depth ``h``,
+``xi = x - L/2``.  The tank surges ``s(t)`` and rolls ``theta(t)`` counter-clockwise
+about the pivot ``(x_p, y_p)`` exactly as :class:`slosh.motion.TankMotion` moves it
+(in 3D also sway and pitch, the same problem across the width with ``theta = -pitch``).
+The absolute potential is split (Faltinsen & Timokha, *Sloshing*, 2009, ch. 5) as
+
+    Phi = s' x + theta' Psi + phi,
+    phi = sum_n a_n'(t) cos(k_n x) cosh(k_n y) / (lambda_n cosh(k_n h)),
+    eta = sum_n a_n(t) cos(k_n x),   k_n = n pi / L,  lambda_n = k_n tanh(k_n h),
+
+with ``Psi`` the Stokes-Joukowski potential (``d Psi / dn = -(y - y_p) n_x + (x - x_p) n_y``
+on the walls and the mean surface), which for the rectangle is
+
+    Psi = xi (y - y_p) - (h - 2 y_p) xi + sum_{m odd} c_m sinh(mu_m xi) cos(mu_m y),
+    mu_m = m pi / h,   c_m = 8 h / ((m pi)^2 mu_m cosh(mu_m L / 2)).
+
+The linearised kinematic and dynamic conditions on ``y = h`` (gravity has the
+component ``g theta`` along ``x`` in the rolled frame) project onto the modes as
+
+    a_n'' + 2 zeta omega_n a_n' + omega_n^2 a_n = -lambda_n [S_n (s'' + g theta) + R_n theta''],
+    S_n = (2/L) int x cos k_n x dx = -4 / (L k_n^2),
+    R_n = (2/L) int Psi(x, h) cos k_n x dx = (2/L) [2 (h - y_p) / k_n^2 - 4 tanh(k_n h / 2) / k_n^3]
+
+for odd ``n`` (zero for even ``n``), ``omega_n^2 = g lambda_n`` (Faltinsen 1978).
+``zeta`` is an optional modal damping ratio, the same for every mode (linear damping
+as in Faltinsen & Timokha 2009, sec. 6.3); it is recorded in ``run.json``.
+
+Integration: with ``u_n = a_n + lambda_n (S_n s + R_n theta)`` the equation reads
+``u'' + 2 zeta omega u' + omega^2 u = lambda [omega^2 (S s + R theta) + 2 zeta omega
+(S s' + R theta') - g S theta]``, which needs positions and velocities only; ``u``
+starts from rest (``u = u' = 0`` absorbs the impulsive start of ``x = A sin(omega t)``)
+and is advanced exactly for forcing linear over each sub-step (matrix exponential).
+
+Linear gauge pressure (Bernoulli, the constant fixed by ``p = 0`` on the surface):
+
+    p = rho (g + z'') (h - y) - rho (g theta + s'') xi - rho theta'' [Psi(x, y) + (x_p - L/2)(h - y)]
+        - rho sum_n a_n'' cos(k_n x) cosh(k_n y) / (lambda_n cosh(k_n h)),
+
+``z`` the heave; ``p = rho g eta`` at ``y = h`` as it must.  A probe above the
+linear surface ``h + eta`` is dry and reads 0; a gauge reads ``max(h + eta, 0)``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from slosh.errors import CaseError
+
+log = logging.getLogger(__name__)
+
+N_SERIES = 400          # odd terms of the Psi series (tail below 1e-7 h^2 at a wall)
+DEFAULT_INTERVAL = 1e-3  # s, when the case asks for every step (probe_interval = 0)
+
+
+class LinearTank:
+    """Modal model of one rectangular case; :meth:`solve` gives the modal histories."""
+
+    def __init__(self, case, n_modes: int = 100, damping: float = 0.0):
+        from reference.mesh import liquid_section  # noqa: PLC0415
+        if case.liquid.column is not None:
+            raise CaseError("liquid.column", "dam break", "the linear reference needs a still-water level")
+        if not liquid_section(case.tank, case.depth).rectangular:
+            raise CaseError("tank.baffles/chamfers", "in the liquid", "the linear reference covers rectangular "
+                            "tanks only (baffles above the liquid are fine); `slosh modes` gives baffled sections")
+        if not (isinstance(n_modes, int) and n_modes >= 1):
+            raise CaseError("n_modes", n_modes, "an integer >= 1")
+        if not 0 <= damping < 1:
+            raise CaseError("damping", damping, "a modal damping ratio in [0, 1)")
+        self.case, self.damping, self.n_modes = case, float(damping), n_modes
+        self.h, self.g, self.rho = case.depth, case.liquid.gravity, case.liquid.density
+        pivot = case.pivot
+        self.axes = [dict(name="x", length=case.tank.length, disp="surge", rot="roll", sign=1.0, pivot=pivot[0])]
+        if case.dimension == 3:
+            self.axes.append(dict(name="z", length=case.tank.width, disp="sway", rot="pitch", sign=-1.0,
+                                  pivot=pivot[2]))
+        self.yp = pivot[1]
+        n = np.arange(1, n_modes + 1)
+        for ax in self.axes:
+            L = ax["length"]
+            k = n * math.pi / L
+            lam = k * np.tanh(k * self.h)
+            odd = n % 2 == 1
+            ax.update(k=k, lam=lam, omega=np.sqrt(self.g * lam),
+                      S=np.where(odd, -4.0 / (L * k ** 2), 0.0),
+                      R=np.where(odd, 2.0 / L * (2 * (self.h - self.yp) / k ** 2 - 4 * np.tanh(k * self.h / 2) / k ** 3),
+                                 0.0))
+
+    # ------------------------------------------------------------------ initial state
+    def initial_amplitudes(self) -> np.ndarray:
+        """Cosine coefficients of the case's initial surface (along the length)."""
+        a = np.zeros(self.n_modes)
+        init, n = self.case.initial, np.arange(1, self.n_modes + 1)
+        if init.surface == "cosine":
+            a[0] = init.amplitude
+        elif init.surface == "tilt":      # amplitude (1 - 2 x / L)
+            a = np.where(n % 2 == 1, 8 * init.amplitude / (n * math.pi) ** 2, 0.0)
+        return a
+
+    # ------------------------------------------------------------------ time integration
+    def solve(self, times: np.ndarray, substeps: int = 1, progress=None):
+        """Modal amplitudes ``a``, ``a'``, ``a''`` (per axis: arrays ``(len(times), n)``)
+        and the tank's heave acceleration and rotation/translation accelerations."""
+        from scipy.linalg import expm  # noqa: PLC0415
+        from slosh.motion import TankMotion  # noqa: PLC0415
+        motion = TankMotion(self.case)
+        dt = (times[1] - times[0]) / substeps if len(times) > 1 else 1.0
+        grid = np.arange((len(times) - 1) * substeps + 1) * dt
+        names = ("surge", "sway", "roll", "pitch", "heave")
+        pos = {d: np.empty(grid.size) for d in names}
+        vel = {d: np.empty(grid.size) for d in names}
+        for i, t in enumerate(grid):
+            p, v = motion.dof(float(t))
+            for d in names:
+                pos[d][i], vel[d][i] = p[d], v[d]
+        acc = self._accelerations(motion, times)
+        out = {"acc": acc}
+        z = self.damping
+        for ax in self.axes:
+            lam, om, S, R, sg = ax["lam"], ax["omega"], ax["S"], ax["R"], ax["sign"]
+            s, sd = pos[ax["disp"]], vel[ax["disp"]]
+            th, thd = sg * pos[ax["rot"]], sg * vel[ax["rot"]]
+            G = lam[None, :] * (om[None, :] ** 2 * (S[None] * s[:, None] + R[None] * th[:, None])
+                                + 2 * z * om[None, :] * (S[None] * sd[:, None] + R[None] * thd[:, None])
+                                - self.g * S[None] * th[:, None])
+            E = np.array([expm(np.array([[0, 1, 0, 0], [-w * w, -2 * z * w, 1, 0], [0, 0, 0, 1], [0, 0, 0, 0]]) * dt)
+                          for w in om])
+            a0 = (self.initial_amplitudes() if ax["name"] == "x" else np.zeros(self.n_modes)) - S * th[0]
+            u = a0 + lam * (S * s[0] + R * th[0])
+            v = np.zeros_like(u)
+            U, V = np.empty((len(times), self.n_modes)), np.empty((len(times), self.n_modes))
+            U[0], V[0] = u, v
+            for i in range(1, grid.size):
+                slope = (G[i] - G[i - 1]) / dt
+                u, v = (E[:, 0, 0] * u + E[:, 0, 1] * v + E[:, 0, 2] * G[i - 1] + E[:, 0, 3] * slope,
+                        E[:, 1, 0] * u + E[:, 1, 1] * v + E[:, 1, 2] * G[i - 1] + E[:, 1, 3] * slope)
+                if i % substeps == 0:
+                    U[i // substeps], V[i // substeps] = u, v
+                    if progress is not None and (i // substeps) % 500 == 0:
+                        progress(float(grid[i]), i, "linear")
+            Gs = G[::substeps]
+            ss, sds = s[::substeps][:, None], sd[::substeps][:, None]
+            ths, thds = th[::substeps][:, None], thd[::substeps][:, None]
+            sdd, thdd = acc[ax["disp"]][:, None], sg * acc[ax["rot"]][:, None]
+            a = U - lam * (S * ss + R * ths)
+            ad = V - lam * (S * sds + R * thds)
+            add = (Gs - 2 * z * om * V - om ** 2 * U) - lam * (S * sdd + R * thdd)
+            out[ax["name"]] = dict(a=a, ad=ad, add=add, theta=th[::substeps], thdd=thdd[:, 0], sdd=sdd[:, 0])
+        return out
+
+    @staticmethod
+    def _accelerations(motion, times, delta: float = 1e-6) -> dict:
+        """Tank accelerations by central differences of TankMotion's velocities
+        (forward at t = 0: the motion starts there)."""
+        acc = {d: np.empty(len(times)) for d in ("surge", "sway", "roll", "pitch", "heave")}
+        for i, t in enumerate(times):
+            lo = max(float(t) - delta, 0.0)
+            _, v0 = motion.dof(lo)
+            _, v1 = motion.dof(float(t) + delta)
+            for d in acc:
+                acc[d][i] = (v1[d] - v0[d]) / (float(t) + delta - lo)
+        return acc
+
+    # ------------------------------------------------------------------ fields
+    def _psi(self, ax, xi: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Stokes-Joukowski potential of the rectangle at ``(xi, y)``, pivot height ``y_p``."""
+        h, L = self.h, ax["length"]
+        m = 2 * np.arange(N_SERIES)[:, None] + 1
+        mu = m * math.pi / h
+        ax_ = np.abs(xi)[None, :]
+        # sinh(mu xi) / cosh(mu L/2), evaluated without overflow
+        ratio = np.sign(xi)[None, :] * np.exp(mu * (ax_ - L / 2)) * (1 - np.exp(-2 * mu * ax_)) / (1 + np.exp(-mu * L))
+        c = 8 * h / ((m * math.pi) ** 2 * mu)
+        return xi * (y - self.yp) - (h - 2 * self.yp) * xi + np.sum(c * ratio * np.cos(mu * y[None, :]), axis=0)
+
+    def eta(self, sol, x: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+        """Free-surface elevation ``(len(times), len(x))`` at tank-frame ``x`` (and ``z``)."""
+        out = sol["x"]["a"] @ np.cos(np.outer(self.axes[0]["k"], x))
+        if len(self.axes) == 2:
+            out = out + sol["z"]["a"] @ np.cos(np.outer(self.axes[1]["k"], z))
+        return out
+
+    def pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+        """Linear gauge pressure (Pa) ``(len(times), len(x))``; 0 where dry."""
+        h, rho, g = self.h, self.rho, self.g
+        p = rho * (g + sol["acc"]["heave"][:, None]) * (h - y)[None, :]
+        for ax, coord in zip(self.axes, (x, z)):
+            s = sol[ax["name"]]
+            xi = coord - ax["length"] / 2
+            k, lam = ax["k"][:, None], ax["lam"][:, None]
+            # cosh(k y) / cosh(k h) without overflow
+            depth_decay = np.exp(k * (y[None, :] - h)) * (1 + np.exp(-2 * k * y[None, :])) / (1 + np.exp(-2 * k * h))
+            modal = s["add"] @ (np.cos(k * coord[None, :]) * depth_decay / lam)
+            psi = self._psi(ax, xi, y) + (ax["pivot"] - ax["length"] / 2) * (h - y)
+            p -= rho * ((g * s["theta"] + s["sdd"])[:, None] * xi[None, :] + s["thdd"][:, None] * psi[None, :] + modal)
+        wet = y[None, :] <= h + self.eta(sol, x, z)
+        return np.where(wet, p, 0.0)
+
+
+# --------------------------------------------------------------------------- run_case
+def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
+    """Run the linear reference on ``case`` and write ``probes.csv``, ``gauges.csv``
+    and ``run.json`` in ``out`` (the format of every method, :mod:`slosh.results`).
+
+    Options: ``n_modes`` (100 per direction), ``damping`` (modal damping ratio, 0),
+    ``substeps`` (integration sub-steps per sample, chosen from the shortest motion
+    period when omitted).  ``resume``: a complete run of the same case is kept.
+    """
+    from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_table  # noqa: PLC0415
+    start = time.perf_counter()
+    options = dict(options)
+    if options.pop("n_processes", None) is not None:
+        log.info("n_processes is ignored by the linear method (it runs in one process)")
+    n_modes, damping = options.pop("n_modes", 100), options.pop("damping", 0.0)
+    substeps = options.pop("substeps", None)
+    if options:
+        raise TypeError(f"run_case(method='linear') got unknown options {sorted(options)}; "
+                        "allowed: n_modes, damping, substeps")
+    out = Path(out)
+    manifest_path = out / MANIFEST
+    if resume and manifest_path.exists():
+        old = json.loads(manifest_path.read_text())
+        if old.get("status") == "complete" and old.get("case") == json.loads(json.dumps(case.to_dict())):
+            log.info("%s: complete linear run of this case found; kept", out)
+            return old
+    model = LinearTank(case, n_modes=n_modes, damping=damping)
+    interval = case.run.probe_interval or DEFAULT_INTERVAL
+    times = np.arange(int(math.floor(case.run.duration / interval + 1e-9)) + 1) * interval
+    if substeps is None:
+        periods = [c.period for c in case.motion.components] or [case.motion.period or math.inf]
+        substeps = max(1, math.ceil(interval / (min(periods) / 2000)))
+    write_json(manifest_path, {"method": "linear", "status": "running", "case": case.to_dict()})
+    sol = model.solve(times, substeps=substeps, progress=progress)
+    dim3 = case.dimension == 3
+    zc = case.tank.width / 2
+
+    def zs(items):
+        return np.array([i.z if i.z is not None else zc for i in items]) if dim3 else None
+    eta_g = model.eta(sol, np.array([g.x for g in case.gauges]), zs(case.gauges))
+    probe_p = model.pressure(sol, np.array([p.x for p in case.probes], float),
+                             np.array([p.y for p in case.probes], float), zs(case.probes))
+    write_table(out / PROBES, times, {p.name: probe_p[:, i] for i, p in enumerate(case.probes)})
+    write_table(out / GAUGES, times, {g.name: np.maximum(case.depth + eta_g[:, i], 0.0)
+                                     for i, g in enumerate(case.gauges)})
+    max_ratio = float(np.max(np.abs(eta_g))) / case.depth if eta_g.size else 0.0
+    if max_ratio > 0.2:
+        log.warning("linear response reaches |eta| = %.0f %% of the depth: beyond small-amplitude theory",
+                    100 * max_ratio)
+    if progress is not None:
+        progress(case.run.duration, len(times), "linear")
+    manifest = {
+        "method": "linear", "status": "complete", "case": case.to_dict(), "versions": versions(),
+        "wall_time_s": time.perf_counter() - start, "n_modes": n_modes, "damping": damping,
+        "damping_model": "modal damping ratio zeta, equal for every mode (Faltinsen & Timokha 2009, sec. 6.3)",
+        "model": "linear potential flow, rectangular tank, modal superposition from rest (reference.linear)",
+        "sample_interval_s": interval, "substeps": substeps,
+        "natural_periods_s": [float(2 * math.pi / w) for w in model.axes[0]["omega"][:5]],
+        "max_abs_eta_over_depth": max_ratio,
+    }
+    write_json(manifest_path, manifest)
+    log.info("linear run of %s: %d samples in %.2f s", case.name, len(times), manifest["wall_time_s"])
+    return manifest
