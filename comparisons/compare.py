@@ -109,9 +109,14 @@ def resolution(run: RunResult) -> dict:
     elif run.method == "vof":
         vof = case.get("vof", {})
         out["cell_size_m"] = vof.get("cell_size") or m.get("cell_size") or case.get("mps", {}).get("spacing")
-    for key in ("particles", "n_particles", "cells", "n_cells", "modes", "n_modes", "steps", "n_steps"):
-        if key in m and isinstance(m[key], (int, float, dict)):
-            out[key] = m[key]
+    stated = {**m.get("resolution", {}), **m} if isinstance(m.get("resolution"), dict) else m
+    for key in ("particles", "n_particles", "cells", "n_cells", "modes", "n_modes"):
+        value = stated.get(key)
+        if isinstance(value, dict):  # counts by kind: keep the fluid and the total
+            value = value.get("fluid", value.get("total"))
+            key = f"fluid_{key}" if "fluid" in stated[key] else key
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = value
     return out
 
 

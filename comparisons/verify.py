@@ -142,7 +142,7 @@ def main(args) -> int:
     else:
         for method in methods:
             notes["methods"][method] = _one_method(case, method, out, args.np)
-        write_json(out / report.NOTES, notes)
+        write_json(out / report.NOTES, _merged_notes(out / report.NOTES, notes))
     scores = report.build_report(out, case, prefer_pyvista=not args.no_pyvista)
     print()
     for table in tables.score_tables(scores)[:1 + len(case.probes)]:
@@ -150,6 +150,18 @@ def main(args) -> int:
         print()
     print(f"report: {out / 'report.html'} and {out / 'report.md'} ({time.perf_counter() - started:.0f} s in all)")
     return 0 if any(m.get("status") == "complete" for m in scores["methods"].values()) or args.report_only else 1
+
+
+def _merged_notes(path: Path, notes: dict) -> dict:
+    """Keep the notes of methods verified earlier into the same directory for the same
+    case and overrides (e.g. ``--methods mps`` and ``--methods vof`` run separately)."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return notes
+    if (old.get("case"), old.get("overrides")) != (notes["case"], notes["overrides"]):
+        return notes
+    return {**notes, "methods": {**old.get("methods", {}), **notes["methods"]}}
 
 
 def _one_method(case, method: str, out: Path, n_processes) -> str:
