@@ -145,7 +145,7 @@ def liquid_section(tank, depth: float) -> Section:
             if ci.sx == cj.sx and ci.sy != cj.sy:
                 lo, hi = (ci, cj) if ci.sy > 0 else (cj, ci)
                 if lo.b + hi.b > H - tol:
-                    raise CaseError("tank.chamfers", [c.corner for c in (ci, cj)], "chamfers on the same wall "
+                    raise CaseError("tank.chamfers", [tank.chamfers[c.index].corner for c in (ci, cj)], "chamfers on the same wall "
                                     "overlap inside the liquid: their vertical legs must sum to less than the tank height")
     slits, lids, ignored = [], [], []
     for k, b in enumerate(tank.baffles):
@@ -378,14 +378,13 @@ def check_connected(tank, depth: float) -> Section:
     sec = liquid_section(tank, depth)
     coarse = dict(resolution=1, levels=0, min_layers=1)
     if sec.slits and n_components(build_2d(sec, **coarse)) > 1:
-        culprit = "tank.baffles"
-        value = [dataclasses.asdict(b) for b in tank.baffles]
-        for k, b in enumerate(tank.baffles):
-            rest = dataclasses.replace(tank, baffles=tank.baffles[:k] + tank.baffles[k + 1:])
-            if n_components(build_2d(liquid_section(rest, depth), **coarse)) == 1:
-                culprit, value = f"tank.baffles[{k}]", dataclasses.asdict(b)
-                break
-        raise CaseError(culprit, value, f"the baffle cuts the liquid (depth {depth:g} m) into disconnected parts; "
+        culprits = [k for k in range(len(tank.baffles)) if n_components(build_2d(liquid_section(
+            dataclasses.replace(tank, baffles=tank.baffles[:k] + tank.baffles[k + 1:]), depth), **coarse)) == 1]
+        key, value = "tank.baffles", [dataclasses.asdict(b) for b in tank.baffles]
+        if culprits:
+            key, value = f"tank.baffles[{culprits[0]}]", dataclasses.asdict(tank.baffles[culprits[0]])
+        also = f" (removing any of baffles {culprits} reconnects it)" if len(culprits) > 1 else ""
+        raise CaseError(key, value, f"the baffles cut the liquid (depth {depth:g} m) into disconnected parts{also}; "
                         "allowed: baffles that leave the liquid connected (a bottom baffle shorter than the depth, "
                         "a horizontal plate that does not close off a pocket)")
     if sec.lids:

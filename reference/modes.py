@@ -65,7 +65,7 @@ class Mode:
     odd_fraction: float                 # share of ||eta||^2 antisymmetric about x = L/2
     eta_x: np.ndarray                   # free-surface points: x (2D) or (x, z) rows (3D)
     eta: np.ndarray                     # eta_n at those points, max |eta| = 1
-    coupling: dict = field(default_factory=dict)  # normalised excitation coefficients per dof
+    coupling: dict = field(default_factory=dict)  # int_Sigma0 f phi_n, f = x, z or Psi; int phi_n^2 = 1
     excited: bool | None = None
     closed_form_omega: float | None = None
     symmetry_across: str | None = None  # 3D: about z = W/2
@@ -80,6 +80,7 @@ class ModeSet:
     modes: list[Mode]
     mesh: dict
     elapsed_s: float
+    field_norms: dict = field(default_factory=dict)  # ||f - mean f|| on the surface, per coupling
 
     def first_antisymmetric(self) -> Mode:
         for m in self.modes:
@@ -142,17 +143,36 @@ def _rotation_potential(basis, mesh, axis: str, pivot, K) -> np.ndarray:
     return psi
 
 
-def _mirror(locs: np.ndarray, axis: int, centre: float) -> np.ndarray:
+def _mirrored(values: np.ndarray, rep: np.ndarray, axis: int, centre: float) -> np.ndarray:
+    """``values`` (modes x surface points) at the points mirrored about ``centre``:
+    the matching point where the mesh is symmetric there (nearest neighbour much
+    closer than the second nearest), linear interpolation elsewhere."""
+    from scipy.interpolate import LinearNDInterpolator  # noqa: PLC0415
     from scipy.spatial import cKDTree  # noqa: PLC0415
-    mirrored = locs.copy()
-    mirrored[:, axis] = 2 * centre - mirrored[:, axis]
-    return cKDTree(locs).query(mirrored)[1]
+    target = rep.copy()
+    target[:, axis] = 2 * centre - target[:, axis]
+    dist, idx = cKDTree(rep).query(target, k=2)
+    out = values[:, idx[:, 0]]
+    loose = dist[:, 0] > 0.1 * dist[:, 1]
+    if np.any(loose):
+        if rep.shape[1] == 2 or np.ptp(rep[:, 2]) == 0:   # 2D: along x
+            order = np.argsort(rep[:, 0])
+            out[:, loose] = np.array([np.interp(target[loose, 0], rep[order, 0], v[order]) for v in values])
+        else:
+            pts = rep[:, [0, 2]]
+            for k, v in enumerate(values):
+                f = LinearNDInterpolator(pts, v)(target[loose][:, [0, 2]])
+                out[k, loose] = np.where(np.isnan(f), v[idx[loose, 0]], f)
+    return out
 
 
-def _parity(v: np.ndarray, Mss, perm: np.ndarray) -> float:
-    odd = 0.5 * (v - v[perm])
-    total = float(v @ (Mss @ v))
-    return float(odd @ (Mss @ odd)) / total if total > 0 else 0.0
+def _parity(v: np.ndarray, w: np.ndarray, Mss) -> float:
+    """Antisymmetric share ``||v - w||^2 / (||v - w||^2 + ||v + w||^2)`` (surface mass
+    matrix), ``w`` the mirror image of ``v``: exactly ``||v_odd||^2 / ||v||^2`` when the
+    surface is symmetric, and still within [0, 1] when it is not."""
+    odd, even = v - w, v + w
+    a, b = float(odd @ (Mss @ odd)), float(even @ (Mss @ even))
+    return a / (a + b) if a + b > 0 else 0.0
 
 
 def _label(odd: float) -> str:
@@ -199,7 +219,9 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
     sigma = -0.1 * math.pi / tank.length   # below the zero mode: K - sigma M is positive definite
     lu = _spd_lu(K - sigma * M)
     with threadpool_limits(1):  # measured faster for these sparse solves on a 2-core machine
+        # the Krylov space lives in the range of M_fs: at most one vector per surface unknown
         lam, vec = eigsh(K.tocsc(), k=n + 1, M=M.tocsc(), sigma=sigma, which="LM",
+                         ncv=min(max(2 * n + 3, 20), dofs.size - 1),
                          OPinv=LinearOperator(K.shape, matvec=lu.solve, dtype=float))
     order_ = np.argsort(lam)
     lam, vec = lam[order_], vec[:, order_]
@@ -218,10 +240,11 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
     centroid = mesh.p[:, mesh.t].mean(axis=1).T
     rep = locs + 1e-3 * (centroid[owner[dofs]] - locs)
     Mss = M[dofs][:, dofs]
-    perm_x = _mirror(rep, 0, tank.length / 2)
-    perm_z = _mirror(rep, 2, tank.width / 2) if dim == 3 else None
+    surface = vec[dofs, :n].T
+    mirror_x = _mirrored(surface, rep, 0, tank.length / 2)
+    mirror_z = _mirrored(surface, rep, 2, tank.width / 2) if dim == 3 else None
 
-    fields = {}
+    fields, norms = {}, {}
     for dof, pivot in (couplings or {}).items():
         if dof in ("surge", "sway"):
             comp = basis.doflocs[0 if dof == "surge" else 2]
@@ -229,8 +252,10 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
             comp = _rotation_potential(basis, mesh, dof, pivot, K)
         else:
             continue
-        comp = comp - float(np.ones(len(comp)) @ (M @ comp)) / float(np.ones(len(comp)) @ (M @ np.ones(len(comp))))
-        fields[dof] = comp / math.sqrt(max(float(comp @ (M @ comp)), 1e-300))
+        ones = np.ones(len(comp))
+        fields[dof] = comp
+        centred = comp - float(ones @ (M @ comp)) / float(ones @ (M @ ones))
+        norms[dof] = math.sqrt(max(float(centred @ (M @ centred)), 1e-300))
 
     closed = None
     if sec.rectangular:
@@ -243,14 +268,14 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
         srt = np.lexsort(rep.T[[2, 0]]) if dim == 3 else np.argsort(rep[:, 0])
         peak = eta[srt][np.argmax(np.abs(eta[srt]) > 0.5 * np.max(np.abs(eta)))]
         eta = eta / (np.max(np.abs(eta)) * np.sign(peak))
-        odd = _parity(v[dofs], Mss, perm_x)
+        odd = _parity(v[dofs], mirror_x[k], Mss)
         modes.append(Mode(
             n=k + 1, omega=omega, period=2 * math.pi / omega if omega > 0 else math.inf,
             symmetry=_label(odd), odd_fraction=odd,
             eta_x=locs[srt][:, [0, 2]] if dim == 3 else locs[srt, 0], eta=eta[srt],
             coupling={d: float(f @ (M @ v)) for d, f in fields.items()},
             closed_form_omega=closed[k][0] if closed else None,
-            symmetry_across=_label(_parity(v[dofs], Mss, perm_z)) if dim == 3 else None))
+            symmetry_across=_label(_parity(v[dofs], mirror_z[k], Mss)) if dim == 3 else None))
     h_all = np.linalg.norm(mesh.p[:, mesh.facets[0]] - mesh.p[:, mesh.facets[1]], axis=0)
     info = {"dimension": dim, "element": f"P{order} {'triangles' if dim == 2 else 'tetrahedra'}",
             "order": order, "resolution": res, "graded": graded,
@@ -264,7 +289,7 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
         info["layers"] = nz
     elapsed = time.perf_counter() - start
     log.info("%d modes, %s, %d dofs in %.2f s", n, info["element"], basis.N, elapsed)
-    return ModeSet(modes, info, elapsed)
+    return ModeSet(modes, info, elapsed, norms)
 
 
 # --------------------------------------------------------------------------- cases
@@ -296,7 +321,8 @@ def case_modes(case, n: int = 5, **options) -> ModeSet:
     ms = natural_modes(case.tank, case.depth, case.liquid.gravity, n=n, couplings=need, **options)
     drives = {"surge": ("surge",), "roll": ("surge", "roll"), "sway": ("sway",), "pitch": ("sway", "pitch")}
     for m in ms.modes:
-        m.excited = any(abs(m.coupling.get(c, 0.0)) > COUPLING_TOL for d in dofs for c in drives[d])
+        m.excited = any(abs(m.coupling.get(c, 0.0)) > COUPLING_TOL * ms.field_norms.get(c, 1.0)
+                        for d in dofs for c in drives[d])
     return ms
 
 
