@@ -55,29 +55,37 @@ def check_mesh(case, foam_dir: Path, n_processes: int = 1) -> dict:
             "unparsed": unparsed, "patches": patches, "log": str(logfile)}
 
 
-def move_mesh(case, foam_dir: Path, times: list[float]) -> dict[float, np.ndarray]:
-    """Move the generated mesh through ``times`` with ``moveDynamicMesh``; points per time.
+def move_mesh(case, foam_dir: Path, steps: list[int], dt: float = 0.0037) -> dict[float, np.ndarray]:
+    """Move the generated mesh with ``moveDynamicMesh`` in fixed steps ``dt``; the points
+    after each of the given step counts, keyed by time (``steps * dt``).
 
-    The control dictionary is replaced by one for ``moveDynamicMesh`` that writes the
-    points at exactly the requested times (fixed step, no function objects).
+    The control dictionary is replaced by one for ``moveDynamicMesh`` (fixed step, no
+    function objects).  The default step is deliberately not a divisor of the motion
+    table's interval, so tabulated motions are checked between table rows.
     """
     foam_dir = Path(foam_dir)
     layout = write_case(case, foam_dir)
     build_mesh(layout)
-    dt = 0.005
-    steps = [round(t / dt) for t in times]
-    if any(abs(s * dt - t) > 1e-12 for s, t in zip(steps, times)):
-        raise ValueError("move_mesh times must be multiples of 5 ms")
     write_dict(foam_dir / "system" / "controlDict", {
         "application": "moveDynamicMesh", "startFrom": "startTime", "startTime": 0, "stopAt": "endTime",
         "endTime": max(steps) * dt, "deltaT": dt, "writeControl": "timeStep", "writeInterval": 1,
-        "writeFormat": "ascii", "writePrecision": 15, "timeFormat": "fixed", "timePrecision": 3,
+        "writeFormat": "ascii", "writePrecision": 15, "timeFormat": "general", "timePrecision": 12,
         "runTimeModifiable": False}, location="system")
     tools.run_tool("moveDynamicMesh", foam_dir)
+    written = {}
+    for d in foam_dir.iterdir():
+        try:
+            written[float(d.name)] = d
+        except ValueError:
+            continue
     out = {}
-    for t, s in zip(times, steps):
-        path = foam_dir / f"{s * dt:.3f}" / "polyMesh" / "points"
-        out[t] = read_points(path) if path.exists() else read_points(foam_dir / "constant" / "polyMesh" / "points")
+    for s in steps:
+        t = s * dt
+        key = min(written, key=lambda w: abs(w - t))
+        if abs(key - t) > 1e-9:
+            raise RuntimeError(f"moveDynamicMesh wrote no time {t}")
+        moved = written[key] / "polyMesh" / "points"      # a static mesh writes no points
+        out[key] = read_points(moved if moved.exists() else foam_dir / "constant" / "polyMesh" / "points")
     return out
 
 

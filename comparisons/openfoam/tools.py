@@ -93,16 +93,20 @@ def run_tool(program: str, case_dir: Path, args: list[str] = (), log_name: str |
 
 
 def version(logfile: Path) -> dict[str, str]:
-    """OpenFOAM version and build from an application's banner (``Version: v1912``)."""
+    """OpenFOAM version and build from an application's banner (Debian's v1912 prints
+    ``Build  : OPENFOAM=1912 patch=200626`` and an empty ``Version:``)."""
     out = {}
     try:
         head = Path(logfile).read_text(errors="replace")[:4000]
     except OSError:
         return out
-    m = re.search(r"Version:\s*(\S+)", head)
+    m = re.search(r"Version:\s*(v?\d[\w.]*)", head)
     if m:
         out["openfoam"] = m.group(1)
-    m = re.search(r"Build\s*:\s*(.+)", head)
+    m = re.search(r"^Build\s*:\s*(.+)$", head, flags=re.M)
     if m:
         out["openfoam_build"] = m.group(1).strip()
+        api = re.search(r"OPENFOAM=(\d+)", m.group(1))
+        if api and "openfoam" not in out:
+            out["openfoam"] = f"v{api.group(1)}"
     return out

@@ -1,0 +1,196 @@
+"""The generated OpenFOAM case: safe dictionaries, mesh layout, probe placement, motion
+choice (pure Python), and -- with OpenFOAM -- every shipped case's mesh passing checkMesh."""
+import math
+import shutil
+import tomllib
+
+import numpy as np
+import pytest
+
+from comparisons.openfoam import foamdict
+from comparisons.openfoam.checks import check_mesh
+from comparisons.openfoam.mesh import cell_size, plan_mesh
+from comparisons.openfoam.motion import euler_xyz, representation
+from comparisons.openfoam.runner import run_case
+from comparisons.openfoam.sampling import plan_sampling
+from slosh.case import CASES_DIR, case_from_dict, list_cases, load_case
+from slosh.errors import CaseError, MissingDependency
+
+requires_openfoam = pytest.mark.skipif(shutil.which("interFoam") is None,
+                                       reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+
+
+def baffled_case(thin=0.0, thick=0.03, **vof):
+    """spheric10-roof with one baffle of every orientation: a zero-thickness bottom plate,
+    a thick roof plate and a zero-thickness horizontal shelf from the right wall."""
+    data = tomllib.loads((CASES_DIR / "spheric10-roof.toml").read_text())
+    data["name"] = "baffled"
+    data["tank"]["baffles"] = [
+        {"orientation": "bottom", "position": 0.3, "size": 0.15, "thickness": thin},
+        {"orientation": "roof", "position": 0.6, "size": 0.1, "thickness": thick},
+        {"orientation": "horizontal", "position": 0.2, "start": 0.65, "size": 0.25, "thickness": thin}]
+    data["liquid"]["depth"] = 0.25
+    data["probes"] += [{"name": "plate_left", "x": 0.3 - thin / 2, "y": 0.05},
+                       {"name": "roof_plate", "x": 0.6 + thick / 2, "y": 0.45}]
+    data["vof"] = {"cell_size": 0.02, **vof}
+    return case_from_dict(data)
+
+
+# ------------------------------------------------------------------ dictionaries are safe
+def test_only_checked_words_and_finite_numbers_reach_a_dictionary():
+    for bad in ("a;b", "#include", "$HOME", "x y", "a}", '"a;b"', "", "1abc"):
+        with pytest.raises(ValueError):
+            foamdict.word(bad)
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ValueError):
+            foamdict.number(bad)
+    with pytest.raises(ValueError):
+        foamdict.fmt(object())
+    text = foamdict.body({"a": 1.5, "v": (0.0, -9.81, 0.0), "d": {"b": True}, '"alpha.*"': 2})
+    assert "a               1.5;" in text and "(0 -9.81 0)" in text and "b               true;" in text
+
+
+def test_vof_keys_are_validated():
+    for key, value in (("vof.max_co", -1), ("vof.grading", 0.5), ("vof.cell_size", 0.0), ("vof.n_processes", 0),
+                       ("vof.min_dt", 0.01), ("vof.nonsense", 1)):
+        with pytest.raises(CaseError, match=key.split(".")[1]):
+            load_case("hydrostatic", [f"{key}={value}"])
+
+
+def test_chamfers_are_refused_with_a_reason():
+    data = tomllib.loads((CASES_DIR / "hydrostatic.toml").read_text())
+    data["tank"]["chamfers"] = [{"corner": "bottom-left", "horizontal": 0.05, "vertical": 0.05}]
+    with pytest.raises(CaseError, match="chamfers"):
+        plan_mesh(case_from_dict(data))
+
+
+def test_missing_openfoam_names_the_install_command(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(MissingDependency, match="apt-get install -y openfoam"):
+        run_case(load_case("hydrostatic"), tmp_path / "run")
+
+
+# ------------------------------------------------------------------ mesh layout
+def test_fill_level_and_baffles_lie_on_cell_faces():
+    case = baffled_case()
+    mesh = plan_mesh(case)
+    y, x = mesh.y.nodes, mesh.x.nodes
+    for value in (case.depth, 0.15, 0.2, 0.408):          # fill level, plate tops, shelf, roof-plate bottom
+        assert np.min(np.abs(y - value)) < 1e-12
+    for value in (0.3, 0.585, 0.615, 0.65):               # thin plate, thick plate faces, shelf start
+        assert np.min(np.abs(x - value)) < 1e-12
+    assert len(mesh.baffles.thin) == 2 and len(mesh.baffles.solid) == 1
+    assert not mesh.in_solid(0.3, 0.05) and mesh.in_solid(0.6, 0.45)
+    # the thick plate's block is left out: fewer cells than the full lattice
+    full = mesh.x.n_cells * mesh.y.n_cells
+    assert mesh.n_cells == full - 2 * 5    # the 30 mm x 100 mm plate covers 2 x 5 cells of 15 x 20 mm
+
+
+def test_grading_shrinks_wall_cells_by_the_ratio():
+    case = load_case("hydrostatic", ["vof.cell_size=0.01", "vof.grading=4"])
+    mesh = plan_mesh(case)
+    dx = mesh.x.sizes()
+    # blockMesh's expansion ratio is exact per segment; the largest cell is within
+    # 15 % of cell_size because the cell count is rounded
+    assert dx[-1] / dx[0] == pytest.approx(1.0) and max(dx) / dx[0] == pytest.approx(4.0, rel=1e-9)
+    assert max(dx) == pytest.approx(0.01, rel=0.15)
+    assert mesh.x.nodes[-1] == pytest.approx(0.4) and mesh.y.nodes[-1] == pytest.approx(0.3)
+
+
+def test_2d_meshes_are_one_metre_thick():
+    mesh = plan_mesh(load_case("spheric10-roof"))
+    assert mesh.z.breaks == [0.0, 1.0] and mesh.z.counts == [1]
+    assert cell_size(load_case("spheric10-roof")) == 0.005          # default: the MPS spacing
+
+
+@pytest.mark.parametrize("name", list_cases())
+def test_probes_sample_the_fluid_cell_next_to_their_wall(name):
+    case = load_case(name)
+    mesh = plan_mesh(case)
+    plan = plan_sampling(case, mesh)
+    for probe, point in zip(case.probes, plan.probe_points):
+        px = (probe.x, probe.y, probe.z if probe.z is not None else None)
+        # the sampled cell contains the probe (on its wall face, closed cell) ...
+        for axis, c, q in zip((mesh.x, mesh.y, mesh.z), point, px):
+            if q is None:
+                continue
+            k = axis.cell_index(c)
+            assert axis.nodes[k] - 1e-12 <= q <= axis.nodes[k + 1] + 1e-12
+        # ... and its centre is half a cell from the nearest wall, inside the tank
+        gaps = {0: min(point[0], case.tank.length - point[0]) / mesh.x.size(point[0]),
+                1: min(point[1], case.tank.height - point[1]) / mesh.y.size(point[1])}
+        assert min(gaps.values()) == pytest.approx(0.5, rel=1e-9)
+
+
+def test_gauges_cover_the_whole_height():
+    case = load_case("thesis-roll-2d")
+    plan = plan_sampling(case, plan_mesh(case))
+    for weights in plan.gauge_weights:
+        assert weights.sum() == pytest.approx(case.tank.height)
+
+
+def test_baffle_probes_sample_the_fluid_side():
+    case = baffled_case()
+    mesh = plan_mesh(case)
+    plan = plan_sampling(case, mesh)
+    points = dict(zip(plan.probe_names, plan.probe_points))
+    assert points["plate_left"][0] < 0.3 and 0.3 - points["plate_left"][0] == pytest.approx(mesh.x.size(0.29) / 2)
+    assert points["roof_plate"][0] > 0.615 and not mesh.in_solid(*points["roof_plate"][:2])
+
+
+# ------------------------------------------------------------------ motion choice
+def test_motion_representation():
+    assert representation(load_case("hydrostatic")) == "static"
+    assert representation(load_case("spheric10-roof")) == "analytic"
+    assert representation(load_case("spheric10-roof", ["motion.ramp=1.0"])) == "table"
+    assert representation(load_case("spheric10-roof", ["motion.phase=0.5"])) == "table"
+
+
+def test_euler_angles_reproduce_roll_then_pitch():
+    roll, pitch = 0.3, -0.2
+    ca, sa, cb, sb = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    R = np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1]]) @ np.array([[1, 0, 0], [0, cb, -sb], [0, sb, cb]])
+    a, b, c = euler_xyz(R)
+
+    def rx(t):
+        return np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+
+    def ry(t):
+        return np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+
+    def rz(t):
+        return np.array([[math.cos(t), -math.sin(t), 0], [math.sin(t), math.cos(t), 0], [0, 0, 1]])
+    assert np.allclose(rx(a) @ ry(b) @ rz(c), R, atol=1e-14)
+
+
+# ------------------------------------------------------------------ with OpenFOAM: checkMesh
+def coarse(name):
+    """The shipped case at about 12 cells over its smallest tank dimension (fast to mesh)."""
+    case = load_case(name)
+    size = min(case.tank.length, case.tank.height, case.tank.width if case.dimension == 3 else 1e9) / 12
+    size = min(size, case.depth / 4, cell_size(case) * 10)
+    return load_case(name, [f"vof.cell_size={size:.6g}"])
+
+
+@pytest.mark.openfoam
+@requires_openfoam
+@pytest.mark.parametrize("name", list_cases())
+def test_every_shipped_case_passes_checkmesh(name, tmp_path):
+    case = coarse(name)
+    report = check_mesh(case, tmp_path / "openfoam", n_processes=2)
+    assert report["ok"], report
+    assert report["failed_checks"] == 0 and report["cells"] == report["planned_cells"]
+    assert report["patches"].get("walls")
+    if case.dimension == 2:
+        assert "frontAndBack" in report["patches"]
+
+
+@pytest.mark.openfoam
+@requires_openfoam
+@pytest.mark.parametrize("thin,thick", [(0.0, 0.03), (0.002, 0.0)])
+def test_baffled_mesh_passes_checkmesh(thin, thick, tmp_path):
+    case = baffled_case(thin=thin, thick=thick)
+    report = check_mesh(case, tmp_path / "openfoam")
+    assert report["ok"], report
+    n_thin = len(plan_mesh(case).baffles.thin)
+    assert sum(1 for p in report["patches"] if p.startswith("baffle") and p.endswith("_master")) == n_thin
