@@ -27,6 +27,13 @@ class Pairs:
     w_lap: np.ndarray    # (M,) weight at the Laplacian radius
 
 
+def small_subset(pairs: Pairs) -> Pairs:
+    """The pairs within the small radius (``w_small > 0``): number density, gradient,
+    divergence and surface detection only need these (about a quarter of the list)."""
+    k = np.flatnonzero(pairs.w_small > 0)
+    return Pairs(pairs.i[k], pairs.j[k], pairs.dx[k], pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
+
+
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
     dx = positions[j] - positions[i]
     r2 = np.einsum("md,md->m", dx, dx)

@@ -44,26 +44,25 @@ NEEDS_DIVERGENCE = {"mixed"}
 
 
 # ------------------------------------------------------------------ assembly
-def assemble(pi, pj, w, unknown, diag_extra, coefficient, size):
-    """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``.
+def assemble(pi, pj, w, unknown, diag_extra, coefficient, n_candidates):
+    """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
+    over the first ``n_candidates`` particles (the possible unknowns).
 
-    ``pi, pj, w``: half pairs (each once) between non-dummy particles; ``unknown``:
-    boolean mask over particles; ``size``: particle count.  Returns the matrix on the
-    unknowns and the unknowns' particle indices.
+    ``pi, pj, w``: half pairs (each once) between particles that enter the Laplacian;
+    ``unknown``: boolean mask.  Rows of candidates that are not unknowns (surface
+    particles, Dirichlet ``P = 0``) are identity rows with no coupling, so that the
+    matrix keeps one size and a multigrid hierarchy can be reused between steps.
     """
-    index = np.full(size, -1, dtype=np.int64)
-    rows = np.flatnonzero(unknown)
-    index[rows] = np.arange(rows.size)
-    diag = np.bincount(pi, w, minlength=size) + np.bincount(pj, w, minlength=size)
-    a, b = index[pi], index[pj]
-    both = (a >= 0) & (b >= 0)
-    a, b, wb = a[both], b[both], -coefficient * w[both]
-    n = rows.size
+    n = n_candidates
+    diag = np.bincount(pi, w, minlength=n)[:n] + np.bincount(pj, w, minlength=n)[:n]
+    both = unknown[pi] & unknown[pj]
+    a, b, wb = pi[both], pj[both], -coefficient * w[both]
+    known = ~unknown[:n]
+    d = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0, coefficient * diag + diag_extra)
     r = np.concatenate([a, b, np.arange(n)])
     c = np.concatenate([b, a, np.arange(n)])
-    v = np.concatenate([wb, wb, coefficient * diag[rows] + diag_extra])
-    matrix = sp.csr_matrix((v, (r, c)), shape=(n, n))
-    return matrix, rows
+    v = np.concatenate([wb, wb, d])
+    return sp.csr_matrix((v, (r, c)), shape=(n, n))
 
 
 # ------------------------------------------------------------------ solvers
@@ -73,10 +72,11 @@ class SolveInfo:
     residual: float
     setup_s: float
     solve_s: float
+    rebuilt: bool = False
 
 
 def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
-    """Preconditioned CG returning (x, iterations, relative residual)."""
+    """Preconditioned CG; returns (x, iterations, relative residual, scipy info)."""
     count = [0]
 
     def cb(_):
@@ -84,53 +84,100 @@ def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
 
     x, info = spla.cg(matrix, rhs, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=preconditioner, callback=cb)
     bnorm = np.linalg.norm(rhs) or 1.0
-    res = float(np.linalg.norm(rhs - matrix @ x) / bnorm)
-    return x, count[0], res, info
+    return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
 
 
-def solve_amg_cg(matrix, rhs, x0, tol, maxiter):
-    """CG preconditioned by one V-cycle of smoothed-aggregation AMG (pyamg), warm-started."""
-    import pyamg  # noqa: PLC0415
-    t0 = time.perf_counter()
-    ml = pyamg.smoothed_aggregation_solver(matrix, symmetry="symmetric", max_coarse=500)
-    t1 = time.perf_counter()
-    x, it, res, info = _cg(matrix, rhs, x0, ml.aspreconditioner(cycle="V"), tol, maxiter)
-    return x, it, res, info, t1 - t0, time.perf_counter() - t1
+class AmgCg:
+    """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg), warm-started.
+
+    The hierarchy is reused for up to ``reuse`` steps (the matrix keeps its size and
+    changes slowly); it is rebuilt earlier when the iteration count doubles, and
+    whenever :meth:`invalidate` is called (checkpoints)."""
+
+    name = "amg-cg"
+
+    def __init__(self, reuse: int = 8):
+        self.reuse = reuse
+        self.ml = None
+        self.age = 0
+        self.base_iterations = 0
+        self.rebuilds = 0
+
+    def invalidate(self) -> None:
+        self.ml = None
+
+    def _build(self, matrix):
+        import pyamg  # noqa: PLC0415
+        self.ml = pyamg.smoothed_aggregation_solver(matrix, symmetry="symmetric", max_coarse=500)
+        self.age = 0
+        self.rebuilds += 1
+
+    def __call__(self, matrix, rhs, x0, tol, maxiter):
+        t0 = time.perf_counter()
+        rebuilt = self.ml is None or self.age >= self.reuse
+        if rebuilt:
+            self._build(matrix)
+        t1 = time.perf_counter()
+        x, it, res, info = _cg(matrix, rhs, x0, self.ml.aspreconditioner(cycle="V"), tol, maxiter)
+        if not rebuilt and (info != 0 or it > 2 * self.base_iterations + 2):
+            t2 = time.perf_counter()
+            self._build(matrix)
+            t1 += time.perf_counter() - t2
+            x, it2, res, info = _cg(matrix, rhs, x, self.ml.aspreconditioner(cycle="V"), tol, maxiter)
+            it, rebuilt = it + it2, True
+        if rebuilt:
+            self.base_iterations = it
+        self.age += 1
+        return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
 
 
-def solve_ic_cg(matrix, rhs, x0, tol, maxiter):
+class JacobiCg:
     """CG with a Jacobi (diagonal) preconditioner, warm-started."""
-    t0 = time.perf_counter()
-    d = matrix.diagonal()
-    prec = spla.LinearOperator(matrix.shape, matvec=lambda v: v / d)
-    t1 = time.perf_counter()
-    x, it, res, info = _cg(matrix, rhs, x0, prec, tol, maxiter)
-    return x, it, res, info, t1 - t0, time.perf_counter() - t1
+
+    name = "jacobi-cg"
+    rebuilds = 0
+
+    def invalidate(self) -> None:
+        pass
+
+    def __call__(self, matrix, rhs, x0, tol, maxiter):
+        t0 = time.perf_counter()
+        d = matrix.diagonal()
+        prec = spla.LinearOperator(matrix.shape, matvec=lambda v: v / d)
+        x, it, res, info = _cg(matrix, rhs, x0, prec, tol, maxiter)
+        return x, SolveInfo(it, res, 0.0, time.perf_counter() - t0), info
 
 
-def solve_direct(matrix, rhs, x0, tol, maxiter):
+class Direct:
     """Sparse LU (SuperLU) direct solve."""
-    t0 = time.perf_counter()
-    lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
-    t1 = time.perf_counter()
-    x = lu.solve(rhs)
-    bnorm = np.linalg.norm(rhs) or 1.0
-    res = float(np.linalg.norm(rhs - matrix @ x) / bnorm)
-    return x, 1, res, 0, t1 - t0, time.perf_counter() - t1
+
+    name = "direct"
+    rebuilds = 0
+
+    def invalidate(self) -> None:
+        pass
+
+    def __call__(self, matrix, rhs, x0, tol, maxiter):
+        t0 = time.perf_counter()
+        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
+        t1 = time.perf_counter()
+        x = lu.solve(rhs)
+        res = float(np.linalg.norm(rhs - matrix @ x) / (np.linalg.norm(rhs) or 1.0))
+        return x, SolveInfo(1, res, t1 - t0, time.perf_counter() - t1), 0
 
 
 PRESSURE_SOLVERS = {
-    "amg-cg": solve_amg_cg,
-    "jacobi-cg": solve_ic_cg,
-    "direct": solve_direct,
+    "amg-cg": AmgCg,
+    "jacobi-cg": JacobiCg,
+    "direct": Direct,
 }
 
 
-def solve(name, matrix, rhs, x0, tol, maxiter, time_now, step) -> tuple[np.ndarray, SolveInfo]:
-    """Solve ``A x = rhs`` with the named solver; a failure to converge is fatal."""
-    x, it, res, info, setup, solve_time = PRESSURE_SOLVERS[name](matrix, rhs, x0, tol, maxiter)
-    if not np.all(np.isfinite(x)) or (info != 0 and res > 1e3 * tol):
-        raise NumericalFailure(f"pressure solve ({name}) did not converge: {it} iterations, "
-                               f"relative residual {res:.3g} > tolerance {tol:g} ({matrix.shape[0]} unknowns)",
+def solve(solver, matrix, rhs, x0, tol, maxiter, time_now, step):
+    """Solve ``A x = rhs``; a solve that does not converge is fatal (NumericalFailure)."""
+    x, info, flag = solver(matrix, rhs, x0, tol, maxiter)
+    if not np.all(np.isfinite(x)) or (flag != 0 and info.residual > 1e3 * tol):
+        raise NumericalFailure(f"pressure solve ({solver.name}) did not converge: {info.iterations} iterations, "
+                               f"relative residual {info.residual:.3g} > tolerance {tol:g} ({matrix.shape[0]} unknowns)",
                                time_now, step)
-    return x, SolveInfo(it, res, setup, solve_time)
+    return x, info

@@ -117,7 +117,7 @@ class MpsRun:
         tmp = self.out / f".{CHECKPOINT}.tmp.npz"
         np.savez(tmp, **arrays)
         tmp.replace(self.out / CHECKPOINT)
-        self.solver.neighbours.invalidate()
+        self.solver.invalidate_caches()
 
     def restore(self) -> bool:
         path = self.out / CHECKPOINT
@@ -153,7 +153,7 @@ class MpsRun:
             "solver": {"pressure_solver": self.case.mps.pressure_solver, "tolerance": self.case.mps.solver_tolerance,
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
                        "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {SKIN} l0",
-                       "neighbour_builds": s.neighbours.builds,
+                       "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
             "steps": s.step_count, "simulated_time_s": s.t,
             "dt": {"min": rec.dt["min"] if s.step_count else None, "max": rec.dt["max"],

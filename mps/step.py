@@ -26,9 +26,9 @@ from slosh.motion import TankMotion
 
 from . import operators as ops
 from .lattice import reference_values
-from .neighbours import NeighbourList, Pairs, make_pairs
+from .neighbours import NeighbourList, Pairs, make_pairs, small_subset
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
-from .pressure import NEEDS_DIVERGENCE, assemble, solve
+from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble, solve
 from .surface import NEEDS_ASYMMETRY
 from .variants import REGISTRIES
 
@@ -76,6 +76,8 @@ class MpsSolver:
         self.rigid_tank = self.layout.positions[self.n_fluid:].copy()
         self.dummy_parent = self.layout.dummy_parent
         self.walls = REGISTRIES["wall_pressure"][cfg.wall_pressure](self)
+        self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver]()
+        self.solver_rebuilds = 0
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0)
         self.timings = defaultdict(float)
         self.iterations_total = 0
@@ -94,6 +96,7 @@ class MpsSolver:
         self.pressure = np.where(self.kind != DUMMY, self.rho * self.case.liquid.gravity * np.maximum(top - y, 0), 0.0)
         self.surface = np.zeros(self.size, dtype=bool)
         self.dt_last = 0.0
+        self._last_pairs = None
 
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
@@ -105,7 +108,14 @@ class MpsSolver:
         for key in ("position", "velocity", "pressure", "surface"):
             setattr(self, key, np.array(state[key]))
         self.dt_last = float(state["dt_last"])
+        self.invalidate_caches()
+
+    def invalidate_caches(self) -> None:
+        """Forget the neighbour list, the last pairs and the preconditioner (at
+        checkpoints, so that a resumed run repeats the uninterrupted one exactly)."""
         self.neighbours.invalidate()
+        self.linear_solver.invalidate()
+        self._last_pairs = None
 
     # ------------------------------------------------------------------ pieces
     def _move_walls(self, t: float) -> None:
@@ -138,7 +148,7 @@ class MpsSolver:
         ``collision_distance l0`` exchange normal momentum with restitution ``e``."""
         close = (pairs.r < self.cfg.collision_distance * self.l0) & (self.kind[pairs.j] != DUMMY)
         if not close.any():
-            return
+            return False
         i, j = pairs.i[close], pairs.j[close]
         n = pairs.dx[close] / pairs.r[close, None]
         vn = np.einsum("md,md->m", self.velocity[j] - self.velocity[i], n)
@@ -152,36 +162,41 @@ class MpsSolver:
         du[self.n_fluid:] = 0.0
         self.velocity[:self.n_fluid] += du[:self.n_fluid]
         self.position[:self.n_fluid] += dt * du[:self.n_fluid]
+        return bool(approaching.any())
 
-    def _pressure(self, pairs: Pairs, dt: float) -> tuple:
+    def _pressure(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:
         t0 = time.perf_counter()
-        n_star = ops.number_density(pairs, self.size, self.walls.rigid_n)
-        asym = ops.asymmetry(pairs, self.ref.n0, self.size) if self.need_asym else np.zeros((self.size, self.dim))
+        n_star = ops.number_density(small, self.size, self.walls.rigid_n)
+        asym = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else np.zeros((self.size, self.dim))
         active = slice(0, self.n_active)
         surface_active = self.detect_surface(n_star[active], asym[active], self.kind[active] == WALL, self.cfg, self.ref)
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
-        div = ops.divergence(pairs, self.velocity, self.ref.n0, self.size) if self.need_div else None
+        div = ops.divergence(small, self.velocity, self.ref.n0, self.size) if self.need_div else None
         rhs = self.source(n_star, div, self.rho, dt, self.ref.n0, self.cfg.gamma)
         t1 = time.perf_counter()
         self.timings["operators"] += t1 - t0
         pi, pj, w, unknown = self.walls.laplacian_system(pairs, surface)
         coefficient = 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian)
         diag_extra = self.rho * self.cfg.compressibility / dt**2
-        matrix, rows = assemble(pi, pj, w, unknown, diag_extra, coefficient, self.size)
+        n = self.walls.n_candidates
+        matrix = assemble(pi, pj, w, unknown, diag_extra, coefficient, n)
+        b = np.where(unknown[:n], -rhs[:n], 0.0)
+        x0 = np.where(unknown[:n], self.pressure[:n], 0.0)
         t2 = time.perf_counter()
         self.timings["pressure_assembly"] += t2 - t1
         pressure = np.zeros(self.size)
-        info = None
-        if rows.size:
-            x, info = solve(self.cfg.pressure_solver, matrix, -rhs[rows], self.pressure[rows],
-                            self.cfg.solver_tolerance, self.cfg.solver_max_iterations, self.t, self.step_count)
-            pressure[rows] = x
+        x, info = solve(self.linear_solver, matrix, b, x0, self.cfg.solver_tolerance,
+                        self.cfg.solver_max_iterations, self.t, self.step_count)
+        pressure[:n] = np.where(unknown[:n], x, 0.0)
         self.timings["pressure_solve"] += time.perf_counter() - t2
+        self.timings["pressure_setup"] += info.setup_s
+        self.solver_rebuilds = self.linear_solver.rebuilds
+        rows = np.flatnonzero(unknown)
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         t3 = time.perf_counter()
-        self.walls.rigid_pressure(pairs, pressure, self.t + dt)
+        self.walls.rigid_pressure(small, pressure, self.t + dt)
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         self.timings["motion_walls"] += time.perf_counter() - t3
@@ -191,7 +206,11 @@ class MpsSolver:
     def step(self) -> StepStats:
         dt = self.time_step()
         nf = self.n_fluid
-        pairs, rebuilt = self._pairs(self.t)
+        # viscosity at r^n with the pair list of the previous step (positions differ from
+        # r^n only by the pressure correction dt^2/rho grad P), or a fresh one at the start
+        pairs = self._last_pairs
+        if pairs is None:
+            pairs, _ = self._pairs(self.t)
         t0 = time.perf_counter()
         lap_mask = self.kind[pairs.j] != DUMMY
         lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size, lap_mask)
@@ -202,17 +221,20 @@ class MpsSolver:
         t0 = time.perf_counter()
         self._move_walls(t_new)
         self.timings["motion_walls"] += time.perf_counter() - t0
-        pairs, rebuilt2 = self._pairs(t_new)
+        pairs, rebuilt = self._pairs(t_new)
         if self.cfg.collision:
             t0 = time.perf_counter()
-            self._collisions(pairs, dt)
-            pairs = make_pairs(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
+            if self._collisions(pairs, dt):
+                pairs = make_pairs(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
             self.timings["operators"] += time.perf_counter() - t0
-        pressure, surface, info, unknowns = self._pressure(pairs, dt)
         t0 = time.perf_counter()
-        grad = self.gradient(pairs, pressure, self.ref.n0, self.size)[:nf]
+        small = small_subset(pairs)
+        self.timings["neighbours"] += time.perf_counter() - t0
+        pressure, surface, info, unknowns = self._pressure(pairs, small, dt)
+        t0 = time.perf_counter()
+        grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]
         if self.cfg.gradient_correction:
-            grad = np.einsum("nij,nj->ni", ops.correction_matrix(pairs, self.ref.n0, self.size)[:nf], grad)
+            grad = np.einsum("nij,nj->ni", ops.correction_matrix(small, self.ref.n0, self.size)[:nf], grad)
         correction = -dt / self.rho * grad
         self.velocity[:nf] += correction
         self.position[:nf] += dt * correction
@@ -220,10 +242,9 @@ class MpsSolver:
         self.pressure, self.surface = pressure, surface
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
+        self._last_pairs = pairs
         self._check(t_new)
-        it = info.iterations if info else 0
-        self.iterations_total += it
-        return StepStats(dt, it, info.residual if info else 0.0, unknowns, int(surface.sum()), rebuilt or rebuilt2)
+        return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
 
     def _check(self, t: float) -> None:
         """Stop on NaN/Inf or fluid particles that left the tank."""

@@ -42,6 +42,7 @@ class PpeWalls(_Walls):
         kind = solver.kind
         both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (pairs.w_lap > 0)
         self.rigid_lap = (ri[both_wall], rj[both_wall], pairs.w_lap[both_wall])
+        self.n_candidates = solver.n_active
 
     def laplacian_system(self, pairs, surface):
         kind = self.s.kind
@@ -67,6 +68,7 @@ class ExtrapolatedWalls(_Walls):
         self.parent = parent                         # per rigid particle (global index)
         self.offset_tank = s.rigid_tank - s.layout.positions[parent]   # r - r_parent, tank frame
         self.n_wall = n_wall
+        self.n_candidates = s.n_fluid
 
     def laplacian_system(self, pairs, surface):
         kind = self.s.kind
