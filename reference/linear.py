@@ -180,10 +180,20 @@ class LinearTank:
         return xi * (y - self.yp) - (h - 2 * self.yp) * xi + np.sum(c * ratio * np.cos(mu * y[None, :]), axis=0)
 
     def eta(self, sol, x: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
-        """Free-surface elevation ``(len(times), len(x))`` at tank-frame ``x`` (and ``z``)."""
-        out = sol["x"]["a"] @ np.cos(np.outer(self.axes[0]["k"], x))
-        if len(self.axes) == 2:
-            out = out + sol["z"]["a"] @ np.cos(np.outer(self.axes[1]["k"], z))
+        """Free-surface elevation ``(len(times), len(x))`` at tank-frame ``x`` (and ``z``):
+        the modal sum plus the quasi-static response of the modes beyond ``n_modes``
+        (mode-acceleration correction: ``-(1/g) [(s'' + g theta) r_S + theta'' r_R]``,
+        ``r_S = xi - sum S_n cos k_n x`` and ``r_R = Psi(x, h) - sum R_n cos k_n x`` the
+        truncation remainders), which makes ``p = rho g eta`` hold on ``y = h``."""
+        out = 0.0
+        for ax, coord in zip(self.axes, (x, z)):
+            s = sol[ax["name"]]
+            c = np.cos(np.outer(ax["k"], coord))
+            xi = coord - ax["length"] / 2
+            r_s = xi - ax["S"] @ c
+            r_r = self._psi(ax, xi, np.full(len(coord), self.h)) - ax["R"] @ c
+            out = out + s["a"] @ c - ((s["sdd"] + self.g * s["theta"])[:, None] * r_s[None, :]
+                                      + s["thdd"][:, None] * r_r[None, :]) / self.g
         return out
 
     def pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
