@@ -263,3 +263,20 @@ def test_bad_options_refused(tmp_path):
         run_case(load_case("hydrostatic"), tmp_path, damping=1.5)
     with pytest.raises(TypeError, match="spacing"):
         run_case(load_case("hydrostatic"), tmp_path, spacing=0.1)
+
+
+def test_roll_coupling_matches_the_fe_stokes_joukowski_potential():
+    """R_n / S_n of the closed-form Psi series against reference.modes, which solves for
+    Psi by finite elements (pivot off the centre and above the bottom)."""
+    from reference.modes import natural_modes
+    case = load_case("spheric10-roof", ["motion.pivot=[0.3, 0.1]"])
+    ax = LinearTank(case, n_modes=5).axes[0]
+    ms = natural_modes(case.tank, case.depth, case.liquid.gravity, n=5,
+                       couplings={"surge": None, "roll": case.pivot})
+    for m in ms.modes[::2]:                       # the odd (antisymmetric) modes 1, 3, 5
+        fe = m.coupling["roll"] / m.coupling["surge"]
+        closed = ax["R"][m.n - 1] / ax["S"][m.n - 1]
+        # 1e-5: P2 on the default mesh; measured 4e-8, 1.6e-6, 3.9e-6 for modes 1, 3, 5
+        assert fe == pytest.approx(closed, rel=1e-5)
+        assert m.coupling["surge"] == pytest.approx(ax["S"][m.n - 1] * math.sqrt(0.45), rel=1e-6) or \
+            m.coupling["surge"] == pytest.approx(-ax["S"][m.n - 1] * math.sqrt(0.45), rel=1e-6)
