@@ -184,7 +184,8 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
                   dimension: int | None = None, couplings: dict | None = None) -> ModeSet:
     """The ``n`` lowest natural modes of ``tank`` at ``depth``.
 
-    ``resolution``: base cells along the length (default 96 in 2D, 16 in 3D);
+    ``resolution``: base cells along the length (default 96 for a plain 2D rectangle,
+    64 for a graded 2D section, 16 in 3D);
     ``levels``: grading refinements at baffle tips and chamfer corners; ``layers``:
     cells across the width (3D); ``dimension``: 2 (the section) or 3 (the box, default
     ``tank.dimension``); ``couplings``: ``{dof: pivot}`` for the excitation
@@ -230,8 +231,8 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
     lam, vec = lam[1:], vec[:, 1:]
     vec = vec / np.sqrt(np.einsum("ij,ij->j", vec, M @ vec))
 
-    # free-surface sample points, nudged toward their facet so that the two faces of a
-    # surface-piercing baffle stay apart when mirrored
+    # free-surface sample points, nudged toward the centroid of an element they belong to,
+    # so that the two copies on the faces of a surface-piercing baffle stay apart when mirrored
     locs = basis.doflocs[:, dofs].T
     ed = basis.element_dofs
     first = np.unique(ed.ravel(), return_index=True)
