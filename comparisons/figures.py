@@ -14,6 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
 
 from slosh.geometry import baffle_rectangle  # noqa: E402
 
@@ -68,8 +69,9 @@ def case_figure(case) -> bytes:
     """The tank section with its liquid, baffles, probes (dots) and gauges (dashed)."""
     tank = case.tank
     fig, ax = plt.subplots(figsize=(7.5, 7.5 * min(tank.height / tank.length, 0.9) + 0.6))
-    ax.fill(*_liquid_polygon(case).T, color="#9ecae1", alpha=0.8, lw=0, label="liquid at rest")
     outline = tank_outline(tank)
+    (liquid,) = ax.fill(*_liquid_polygon(case).T, color="#9ecae1", alpha=0.8, lw=0, label="liquid at rest")
+    liquid.set_clip_path(Polygon(outline, closed=True, transform=ax.transData))  # chamfered corners stay dry
     ax.plot(*np.vstack([outline, outline[:1]]).T, color="k", lw=2)
     for b in tank.baffles:
         x0, x1, y0, y1 = baffle_rectangle(b, tank)

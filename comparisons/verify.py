@@ -35,9 +35,12 @@ ALL_METHODS = ("mps", "vof", "linear")
 
 # --quick: coarse resolutions and a shorter record, so that the README's main command
 # `slosh verify spheric10-lateral-water --quick` finishes in under 10 minutes on 2 cores.
-# 6.0 s covers the experiment's first three impacts (2.37, 4.07, 5.67 s).
+# 6.0 s covers the experiment's first three impacts (2.37, 4.07, 5.67 s).  The MPS step is
+# fixed at 0.5 ms: measured at 10 mm spacing, the adaptive (Courant) step collapsed below
+# 1e-5 s at the first impact (a few splash particles at 15-25 m/s) and a fixed 1 ms step
+# lost a particle through the floor at 1.9 s; 0.5 ms ran through.
 QUICK = {
-    "spheric10-lateral-water": {"mps.spacing": 0.01, "vof.cell_size": 0.01, "run.duration": 6.0},
+    "spheric10-lateral-water": {"mps.spacing": 0.01, "mps.dt": 0.0005, "vof.cell_size": 0.01, "run.duration": 6.0},
 }
 
 

@@ -145,7 +145,8 @@ def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, m
 def test_quick_settings_and_support_rules():
     from slosh.case import load_case
     case = load_case(CASE)
-    assert verify.quick_overrides(case) == {"mps.spacing": 0.01, "vof.cell_size": 0.01, "run.duration": 6.0}
+    assert verify.quick_overrides(case) == {"mps.spacing": 0.01, "mps.dt": 0.0005, "vof.cell_size": 0.01,
+                                           "run.duration": 6.0}
     small = load_case("thesis-surge-2d", ["motion.amplitude=0.002"])  # epsilon = 0.018
     assert verify.support(small, "linear")[0]
     assert not verify.support(load_case("thesis-surge-2d"), "linear")[0]  # epsilon = 0.53
@@ -187,3 +188,26 @@ def test_verify_with_the_real_mps_solver(tmp_path):
     assert mps["status"] == "complete" and mps["wall_time_s"] > 0
     assert math.isfinite(mps["probes"]["bottom"]["peaks"]["max"])
     assert "<img" in (out / "report.html").read_text()
+
+
+@pytest.mark.openfoam
+@pytest.mark.skipif(shutil.which("interFoam") is None, reason="OpenFOAM's interFoam is not on PATH")
+def test_verify_with_the_real_mps_and_vof_methods(tmp_path):
+    pytest.importorskip("mps.runner")
+    pytest.importorskip("comparisons.openfoam.runner")
+    out = tmp_path / "real"
+    args = ["verify", "hydrostatic", "--out", str(out), "--methods", "mps,vof", "--set", "mps.spacing=0.0125",
+            "--set", "vof.cell_size=0.02", "--set", "run.duration=0.2", "--set", "run.frame_interval=0.1"]
+    assert cli.main(args) == 0
+    scores = json.loads((out / "scores.json").read_text())
+    assert scores["methods"]["vof"]["status"] == "complete" and scores["methods"]["vof"]["resolution"]["cells"] > 0
+    # no experiment for a tank at rest: the VOF run is the reference of the MPS run
+    assert [r["kind"] for r in scores["references"]] == ["run"]
+    bottom = scores["methods"]["mps"]["probes"]["bottom"]
+    assert bottom["source"] == "vof"
+    # both see the hydrostatic rho g h = 981 Pa at the bottom: coarse MPS (8 particles over
+    # the depth) and 2 cm cells each carry a few % of start-up error, so the largest values
+    # per record agree to 15 % (a factor-of-2 or sign error in either would fail)
+    assert abs(bottom["relative_error"]["max"]) < 0.15
+    md = (out / "report.md").read_text()
+    assert "snapshots.png" in md and "Renderer:" in md  # particles and the VOF interface were drawn
