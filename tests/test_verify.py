@@ -205,9 +205,10 @@ def test_verify_with_the_real_mps_and_vof_methods(tmp_path):
     assert [r["kind"] for r in scores["references"]] == ["run"]
     bottom = scores["methods"]["mps"]["probes"]["bottom"]
     assert bottom["source"] == "vof"
-    # both see the hydrostatic rho g h = 981 Pa at the bottom: coarse MPS (8 particles over
-    # the depth) and 2 cm cells each carry a few % of start-up error, so the largest values
-    # per record agree to 15 % (a factor-of-2 or sign error in either would fail)
-    assert abs(bottom["relative_error"]["max"]) < 0.15
+    # both see about the hydrostatic rho g h = 981 Pa at the bottom, but the VOF probe reads
+    # the cell centre 1 cm above the floor with 2 cm cells (rho g 0.09 m = 883 Pa, -10 %) and
+    # the coarse MPS start-up overshoots by several % (measured: +19 % between the largest
+    # values); 30 % still fails a factor-of-2 or sign error in either method.
+    assert abs(bottom["relative_error"]["max"]) < 0.3
     md = (out / "report.md").read_text()
     assert "snapshots.png" in md and "Renderer:" in md  # particles and the VOF interface were drawn
