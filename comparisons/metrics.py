@@ -103,6 +103,9 @@ def dominant_period(t, y, excitation_period: float | None = None, window=None,
     grid = _grid(t[0], t[-1], dt)
     yu = np.interp(grid, t, y)
     yu = yu - yu.mean()
+    if not np.std(yu) > 1e-12 * max(1.0, float(np.max(np.abs(y)))):  # a still signal has no period
+        return {"period_spectrum_s": math.nan, "period_zero_crossing_s": math.nan, "relative_difference": math.nan,
+                "n_crossings": 0, "window_s": [float(t[0]), float(t[-1])]}
     n_fft = 1 << int(math.ceil(math.log2(max(len(yu) * padding, 16))))
     spectrum = np.abs(np.fft.rfft(yu * np.hanning(len(yu)), n_fft))
     k = int(np.argmax(spectrum[1:-1])) + 1

@@ -40,6 +40,11 @@ def test_dominant_period_window_skips_two_excitation_periods_and_resists_noise()
     assert out["n_crossings"] == pytest.approx(27 / 2.1, abs=1.5)
 
 
+def test_dominant_period_of_a_still_signal_is_undefined():
+    out = metrics.dominant_period(np.linspace(0, 5, 500), np.full(500, 0.093))
+    assert math.isnan(out["period_spectrum_s"]) and out["n_crossings"] == 0
+
+
 # --------------------------------------------------------------------------- impact_peaks
 PERIOD = 1.6
 IMPACTS = [(2.37, 3600.0), (4.0, 3900.0), (5.55, 2700.0), (7.25, 7100.0)]  # (time s, Pa)
