@@ -67,9 +67,11 @@ def runs_table(scores: dict) -> Table:
 def probe_table(scores: dict, name: str) -> Table:
     ref = scores["reference"]["probes"].get(name)
     settings = scores.get("settings", {})
+    experiment = any(r["kind"] == "experiment" for r in scores.get("references", []))
     note = (f"Largest pressure per cycle of {fmt(settings.get('cycle_period_s'))} s above the threshold; simulated "
-            f"pressures smoothed over {fmt(settings.get('smoothing_ms'))} ms (a sensor); experiment envelopes as published. "
-            "Errors compare the cycles each run covers; the reference row shows its whole record.")
+            f"pressures smoothed over {fmt(settings.get('smoothing_ms'))} ms (a sensor)"
+            + ("; experiment data as published" if experiment else "")
+            + ". Errors compare the cycles each run covers; the reference row shows its whole record.")
     table = Table(f"Probe {name}: impact peaks (Pa)", ["method", "against", "impacts", "mean", "median", "std", "max",
                                                       "err mean", "err median", "err max", "first impacts: rel. error",
                                                       "first impacts: time shift (s)"],
