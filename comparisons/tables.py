@@ -38,6 +38,13 @@ def pct(value) -> str:
     return f"{100 * value:+.1f} %"
 
 
+def pct_abs(value) -> str:
+    """A magnitude (RMS, maximum of |.|) as an unsigned percentage."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{100 * value:.1f} %"
+
+
 def _signed(value) -> str:
     return f"{value:+.3f}" if value is not None and math.isfinite(value) else "-"
 
@@ -122,7 +129,7 @@ def surge_front_table(scores: dict) -> Table | None:
     for label, m in scores["methods"].items():
         for name, e in m.get("surge_front", {}).items():
             table.rows.append([label, e.get("label", name), fmt(e.get("n_points")), fmt(e.get("rms_difference"), 3),
-                               pct(e.get("relative_rms")), pct(e.get("max_relative"))])
+                               pct_abs(e.get("relative_rms")), pct_abs(e.get("max_relative"))])
     return table if table.rows else None
 
 
@@ -133,7 +140,7 @@ def profile_table(scores: dict) -> Table | None:
     for label, m in scores["methods"].items():
         for name, e in m.get("profiles", {}).items():
             table.rows.append([label, e.get("label", name), fmt(e.get("frame_time_s")), fmt(e.get("l2"), 3),
-                               pct(e.get("relative_l2")), fmt(e.get("max_abs"), 3)])
+                               pct_abs(e.get("relative_l2")), fmt(e.get("max_abs"), 3)])
     return table if table.rows else None
 
 
