@@ -100,6 +100,15 @@ def cycle_period(case: dict) -> float:
     return float(case.get("run", {}).get("duration", 1.0)) * 1.000001
 
 
+def normalised_case(data: dict) -> dict:
+    """A resolved case as stored in run.json, comparable across runs (JSON types, no
+    source path)."""
+    import json  # noqa: PLC0415
+    data = json.loads(json.dumps(data, default=str))
+    data.pop("source", None)
+    return data
+
+
 def resolution(run: RunResult) -> dict:
     """What sets the run's resolution, from its manifest."""
     case, m = case_dict(run), run.manifest

@@ -211,7 +211,8 @@ def gauge_figure(name: str, runs: list, labels: list[str], scores: dict) -> byte
     ax.set_xlabel("t (s)")
     ax.set_ylabel("liquid height (m)")
     ax.set_title(f"gauge {name}", fontsize=10)
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     return png(fig)
 
 
@@ -224,7 +225,8 @@ def surge_front_figure(histories: dict, fronts: list) -> bytes:
         ax.plot(s.x, s.y, "os^"[k % 3], color="k" if s.kind == "experiment" else "0.5", mfc="none", label=s.label)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("surge front Z (m)")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     return png(fig)
 
 

@@ -100,7 +100,10 @@ def build_report(out: str | Path, case, prefer_pyvista: bool = True) -> dict:
     """Score the runs stored in ``out`` and write the report; returns the scores."""
     out = Path(out)
     notes = json.loads((out / NOTES).read_text()) if (out / NOTES).exists() else {}
-    runs = [load_run(p) for p in run_dirs(out)]
+    stored = [load_run(p) for p in run_dirs(out)]
+    wanted = compare.normalised_case(case.to_dict())
+    runs = [r for r in stored if compare.normalised_case(compare.case_dict(r)) == wanted]
+    notes = {**notes, "stale": [str(r.path) for r in stored if r not in runs]}
     experiment = experiments.resolve(case.reference)
     scores = compare.score(runs, compare.default_references(runs, experiment)) if runs else _empty(case)
     write_json(out / "scores.json", compare.to_jsonable(scores))
@@ -143,6 +146,8 @@ def _runs_section(rep, case, runs, labels, notes, scores) -> None:
         rep.para("Case overrides: " + ", ".join(notes["overrides"]) + (" (--quick)" if notes.get("quick") else ""))
     for warning in scores.get("warnings", []):
         rep.para(f"Warning: {warning}", "note")
+    if notes.get("stale"):
+        rep.para("Not shown (runs of another setup of the case): " + ", ".join(notes["stale"]), "note")
 
 
 def mode_list(case) -> tuple[list[dict], str]:

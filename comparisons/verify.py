@@ -31,6 +31,8 @@ from slosh.results import MANIFEST, write_json
 
 from . import compare, report, tables
 
+log = logging.getLogger("slosh.verify")
+
 ALL_METHODS = ("mps", "vof", "linear")
 
 # --quick: coarse resolutions and a shorter record, so that the README's main command
@@ -91,14 +93,10 @@ def support(case, method: str) -> tuple[bool, str]:
     return False, f"unknown method (known: {', '.join(ALL_METHODS)})"
 
 
-def _normalised(case_dict: dict) -> dict:
-    data = json.loads(json.dumps(case_dict, default=str))
-    data.pop("source", None)
-    return data
-
-
 def existing_run(case, run_dir: Path) -> str:
-    """``complete`` (reusable), ``partial`` (same case, interrupted: resume), or ``none``."""
+    """The stored run for this resolved case: ``complete`` or ``failed`` (both kept as
+    they are: a deterministic failure would only repeat), ``partial`` (interrupted:
+    resume it), or ``none`` (absent, unreadable, or of another case setup: rerun)."""
     path = run_dir / MANIFEST
     if not path.exists():
         return "none"
@@ -106,9 +104,9 @@ def existing_run(case, run_dir: Path) -> str:
         manifest = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return "none"
-    if _normalised(manifest.get("case", {})) != _normalised(case.to_dict()):
+    if compare.normalised_case(manifest.get("case", {})) != compare.normalised_case(case.to_dict()):
         return "none"
-    return "complete" if manifest.get("status") == "complete" else "partial"
+    return manifest.get("status") if manifest.get("status") in ("complete", "failed") else "partial"
 
 
 def run_method(case, method: str, run_dir: Path, n_processes: int | None = None) -> tuple[str, float]:
@@ -116,6 +114,8 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None)
     state = existing_run(case, run_dir)
     if state == "complete":
         return "reused the complete run", 0.0
+    if state == "failed":
+        return f"kept the failed run (delete {run_dir} to try again)", 0.0
     run_case = slosh_cli.load_method(method)
     options = {"n_processes": n_processes} if (method == "vof" and n_processes) else {}
     started = time.perf_counter()
@@ -178,6 +178,10 @@ def _one_method(case, method: str, out: Path, n_processes) -> str:
     except SloshError as exc:
         print(f"{method}: failed: {exc}", file=sys.stderr)
         return f"failed: {exc}"
+    except Exception as exc:  # noqa: BLE001  (a method's bug must not cost the other methods)
+        log.exception("%s run crashed", method)
+        print(f"{method}: crashed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return f"crashed: {type(exc).__name__}: {exc}"
     text = f"{done}" + (f" in {seconds:.1f} s" if seconds else "") + f" ({why})"
     print(f"{method}: {text}")
     return text if math.isfinite(seconds) else done

@@ -125,10 +125,13 @@ def test_verify_runs_scores_and_reports_then_reuses(tmp_path, fake_methods, caps
     calls.clear()
     assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS]) == 0
     assert calls == [] and "reused the complete run" in capsys.readouterr().out
-    assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS[:2], "--report-only"]) == 0
-    # a different resolved case is not reused
+    (out / "report.html").unlink()
+    assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--report-only"]) == 0
+    assert calls == [] and f"{gauge['error']['nrms']:.3g}" in (out / "report.html").read_text()
+    # a different resolved case is not reused, and runs of the old setup leave the report
     assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--methods", "mps", "--set", "mps.spacing=0.01"]) == 0
     assert calls == ["mps"]
+    assert "Not shown (runs of another setup of the case): " + str(out / "vof") in (out / "report.md").read_text()
 
 
 def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, monkeypatch, capsys):
