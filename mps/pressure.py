@@ -108,7 +108,14 @@ class AmgCg:
 
     def _build(self, matrix):
         import pyamg  # noqa: PLC0415
-        self.ml = pyamg.smoothed_aggregation_solver(matrix, symmetry="symmetric", max_coarse=500)
+        # pyamg estimates spectral radii from random start vectors (numpy's global
+        # generator): seed it for the build so that runs are reproducible bit for bit
+        saved = np.random.get_state()
+        np.random.seed(20120101)
+        try:
+            self.ml = pyamg.smoothed_aggregation_solver(matrix, symmetry="symmetric", max_coarse=500)
+        finally:
+            np.random.set_state(saved)
         self.age = 0
         self.rebuilds += 1
 

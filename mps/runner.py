@@ -197,7 +197,7 @@ class MpsRun:
             self.save()
             log.error("MPS run stopped: %s (results so far kept in %s)", exc, self.out)
             raise
-        self.status = "complete"
+        self.status = "complete" if s.t >= cfg.duration - 1e-12 else "stopped"
         self.save()
         return self.manifest()
 
@@ -212,9 +212,9 @@ class MpsRun:
             rec.advance("frame", cfg.frame_interval, s.t)
         if rec.due("checkpoint", s.t) and s.step_count > 0:
             self.output_s += time.perf_counter() - t0
+            rec.advance("checkpoint", cfg.checkpoint_interval, s.t)
             self.save()
             self.checkpoint()
-            rec.advance("checkpoint", cfg.checkpoint_interval, s.t)
             return
         self.output_s += time.perf_counter() - t0
 

@@ -1,0 +1,80 @@
+"""Bad input is refused before any work, with a message naming key, value and what is allowed."""
+import re
+
+import pytest
+
+from slosh.case import load_case
+from slosh.cli import main
+from slosh.errors import CaseError
+
+
+def refused(overrides, *fragments, case="spheric10-roof"):
+    with pytest.raises(CaseError) as info:
+        load_case(case, overrides)
+    message = str(info.value)
+    for fragment in fragments:
+        assert re.search(fragment, message), message
+    return message
+
+
+def test_unknown_key():
+    refused(["mps.spacng=0.01"], r"mps\.spacng", r"unknown key", r"allowed keys: .*spacing")
+
+
+def test_unknown_top_level_table():
+    refused(["solver.x=1"], r"solver", r"unknown key")
+
+
+@pytest.mark.parametrize("key,registry_member", [
+    ("weight", "zhang-wan-2011"), ("gradient", "tanaka-masunaga-2010"),
+    ("free_surface", "asymmetry"), ("ppe_source", "mixed"), ("wall_pressure", "adami-2012")])
+def test_unknown_variant_lists_valid_names(key, registry_member):
+    refused([f"mps.{key}='nonsense'"], rf"mps\.{key} = 'nonsense'", r"valid names", registry_member)
+
+
+def test_fill_outside_unit_interval():
+    refused(["liquid.fill_ratio=1.2", "liquid.depth=nan"], r"liquid")
+    with pytest.raises(CaseError, match=r"liquid\.fill_ratio = 1\.2.*\(0, 1\)"):
+        load_case("thesis-surge-2d", ["liquid.fill_ratio=1.2"])
+    with pytest.raises(CaseError, match=r"liquid\.fill_ratio = 0\.0"):
+        load_case("thesis-surge-2d", ["liquid.fill_ratio=0.0"])
+
+
+def test_probe_not_on_a_wall():
+    refused(["probes=[{name='p', x=0.3, y=0.2}]"], r"probes\[0\]", r"must lie on a wall")
+
+
+def test_gauge_outside_tank():
+    refused(["gauges=[{name='g', x=1.5}]"], r"gauges\[0\]\.x = 1\.5", r"inside the tank")
+
+
+def test_spacing_too_coarse():
+    refused(["mps.spacing=0.05"], r"mps\.spacing = 0\.05", r"too coarse", r"at least 8")
+
+
+@pytest.mark.parametrize("value", ["0.0", "-1.0"])
+def test_non_positive_duration(value):
+    refused([f"run.duration={value}"], r"run\.duration", r"must be > 0")
+
+
+def test_table_file_missing(tmp_path):
+    refused(["motion.kind='table'", "motion.file='nowhere.csv'", "motion.period=1.0"],
+            r"motion\.file = 'nowhere\.csv'", r"file not found")
+
+
+def test_table_file_unsorted(tmp_path):
+    table = tmp_path / "m.csv"
+    table.write_text("t,roll\n0,0\n0.2,0.01\n0.1,0.02\n0.3,0.0\n")
+    refused(["motion.kind='table'", f"motion.file='{table}'"], r"motion\.file", r"strictly increasing")
+
+
+def test_period_and_ratio_both_given():
+    refused(["motion.period_ratio=1.0"], r"motion\.period", r"exactly one")
+
+
+def test_cli_reports_error_and_exit_code(capsys, tmp_path):
+    code = main(["run", "spheric10-roof", "--set", "mps.weight='gauss'", "--out", str(tmp_path / "r")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "mps.weight = 'gauss'" in err and "koshizuka-1996" in err
+    assert not (tmp_path / "r").exists()  # refused before any work

@@ -1,0 +1,127 @@
+"""Operator properties on a lattice (interior particles), reference values by hand."""
+import numpy as np
+import pytest
+
+from mps import operators as ops
+from mps.lattice import lattice_offsets, reference_values
+from mps.neighbours import make_pairs
+from mps.weights import WEIGHTS
+from scipy.spatial import cKDTree
+
+L0 = 0.01
+
+
+def lattice(n=21, dim=2):
+    axes = [np.arange(n) * L0] * dim
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+
+
+def pairs_on(pos, weight, re_s, re_l):
+    p = cKDTree(pos).query_pairs(re_l * L0, output_type="ndarray")
+    return make_pairs(p[:, 0], p[:, 1], pos, weight, re_s * L0, re_l * L0)
+
+
+def interior(pos, margin):
+    lo, hi = pos.min(axis=0) + margin, pos.max(axis=0) - margin
+    return np.all((pos >= lo) & (pos <= hi), axis=1)
+
+
+def test_n0_by_hand_koshizuka_2d():
+    # 2D square lattice within 2.1 l0: 4 neighbours at l0, 4 at sqrt(2) l0, 4 at 2 l0;
+    # w = re/r - 1 with re = 2.1 l0.  Tolerance: float round-off only.
+    hand = 4 * ((2.1 - 1) + (2.1 / np.sqrt(2) - 1) + (2.1 / 2 - 1))
+    ref = reference_values(WEIGHTS["koshizuka-1996"], 2, L0, 2.1, 4.01)
+    assert ref.n0 == pytest.approx(hand, rel=1e-12)
+
+
+def test_n0_by_hand_zhang_wan_2d():
+    w = lambda r: 2.1 / (0.85 * r + 0.15 * 2.1) - 1  # noqa: E731
+    hand = 4 * (w(1.0) + w(np.sqrt(2)) + w(2.0))
+    ref = reference_values(WEIGHTS["zhang-wan-2011"], 2, L0, 2.1, 4.01)
+    assert ref.n0 == pytest.approx(hand, rel=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_lambda_by_hand(dim):
+    # lambda = sum w r^2 / sum w over the shells of the lattice within 4.01 l0, enumerated by hand
+    k = np.arange(-4, 5)
+    grid = np.stack(np.meshgrid(*[k] * dim, indexing="ij"), -1).reshape(-1, dim) * L0
+    r = np.linalg.norm(grid, axis=1)
+    keep = (r > 0) & (r < 4.01 * L0)
+    w = 4.01 * L0 / r[keep] - 1
+    hand = (w * r[keep] ** 2).sum() / w.sum()
+    ref = reference_values(WEIGHTS["koshizuka-1996"], dim, L0, 2.1, 4.01)
+    assert ref.lam == pytest.approx(hand, rel=1e-12)
+    assert len(lattice_offsets(dim, 2.1)) == (12 if dim == 2 else 32)
+
+
+@pytest.mark.parametrize("weight", sorted(WEIGHTS))
+@pytest.mark.parametrize("gradient", sorted(ops.GRADIENTS))
+def test_gradient_exact_for_linear_fields(weight, gradient):
+    pos = lattice()
+    w = WEIGHTS[weight]
+    pairs = pairs_on(pos, w, 2.1, 4.01)
+    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    a = np.array([3.0, -2.0])
+    field = 100.0 + pos @ a
+    grad = ops.GRADIENTS[gradient](pairs, field, ref.n0, len(pos))
+    inner = interior(pos, 2.2 * L0)
+    # exact on a full lattice up to round-off (the sums are symmetric): 1e-9 relative
+    np.testing.assert_allclose(grad[inner], np.broadcast_to(a, grad[inner].shape), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("weight", sorted(WEIGHTS))
+def test_laplacian_exact_for_quadratics(weight):
+    pos = lattice()
+    w = WEIGHTS[weight]
+    pairs = pairs_on(pos, w, 2.1, 4.01)
+    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    field = 5 * pos[:, 0] ** 2 + 2 * pos[:, 1] ** 2 + 3 * pos[:, 0]
+    lap = ops.laplacian(pairs, field, ref.n0_laplacian, ref.lam, len(pos))
+    inner = interior(pos, 4.1 * L0)
+    # the MPS Laplacian is exact for |r|^2-type quadratics on the lattice it was normalised on
+    np.testing.assert_allclose(lap[inner], 2 * (5 + 2), rtol=1e-9)
+
+
+@pytest.mark.parametrize("weight", sorted(WEIGHTS))
+def test_divergence_and_number_density(weight):
+    pos = lattice()
+    w = WEIGHTS[weight]
+    pairs = pairs_on(pos, w, 2.1, 4.01)
+    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    u = np.column_stack([2 * pos[:, 0], -0.5 * pos[:, 1]])
+    div = ops.divergence(pairs, u, ref.n0, len(pos))
+    n = ops.number_density(pairs, len(pos))
+    inner = interior(pos, 2.2 * L0)
+    np.testing.assert_allclose(div[inner], 1.5, rtol=1e-9)
+    np.testing.assert_allclose(n[inner], ref.n0, rtol=1e-12)
+
+
+def test_asymmetry_zero_inside_and_f0_on_flat_surface():
+    pos = lattice()
+    w = WEIGHTS["zhang-wan-2011"]
+    pairs = pairs_on(pos, w, 2.1, 4.01)
+    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    f = ops.asymmetry(pairs, ref.n0, len(pos))
+    inner = interior(pos, 2.2 * L0)
+    assert np.abs(f[inner]).max() < 1e-12
+    top = (pos[:, 1] == pos[:, 1].max()) & (np.abs(pos[:, 0] - pos[:, 0].mean()) < 5 * L0)
+    # the flat free surface of the lattice has exactly |F0|, pointing up (outwards)
+    np.testing.assert_allclose(np.linalg.norm(f[top], axis=1), ref.f0, rtol=1e-12)
+    assert np.all(f[top][:, 1] > 0)
+
+
+def test_gradient_correction_restores_linear_gradient_at_a_surface():
+    pos = lattice()
+    w = WEIGHTS["zhang-wan-2011"]
+    pairs = pairs_on(pos, w, 2.1, 4.01)
+    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    a = np.array([0.0, -9810.0])
+    field = pos @ a - (pos @ a).min()
+    grad = ops.GRADIENTS["naive"](pairs, field, ref.n0, len(pos))
+    corrected = np.einsum("nij,nj->ni", ops.correction_matrix(pairs, ref.n0, len(pos)), grad)
+    top = (pos[:, 1] == pos[:, 1].max()) & (np.abs(pos[:, 0] - pos[:, 0].mean()) < 5 * L0)
+    # the truncated kernel underestimates the gradient at the surface; the corrective matrix
+    # of Khayyer & Gotoh makes it exact for a linear field (1e-9: round-off)
+    assert np.all(np.abs(grad[top][:, 1] - a[1]) > 0.2 * abs(a[1]))
+    np.testing.assert_allclose(corrected[top], np.broadcast_to(a, corrected[top].shape), rtol=1e-9, atol=1e-6)

@@ -1,0 +1,44 @@
+"""A run interrupted after a checkpoint and resumed gives the same results as one uninterrupted run."""
+import json
+
+import numpy as np
+
+from mps.runner import run_case
+from slosh.case import load_case
+from slosh.results import load_run
+
+
+def small_case():
+    # a short roll of the SPHERIC tank at coarse spacing: walls move, the free surface moves
+    return load_case("spheric10-lateral-water", ["mps.spacing=0.01", "run.duration=0.12",
+                                                 "run.checkpoint_interval=0.05", "run.frame_interval=0.05"])
+
+
+def test_resume_reproduces_uninterrupted_run(tmp_path):
+    case = small_case()
+    full = run_case(case, tmp_path / "full")
+    assert full["status"] == "complete"
+    # interrupt: stop a little after the second checkpoint, then resume from it
+    stopped = run_case(case, tmp_path / "cut", max_steps=int(full["steps"] * 0.9))
+    assert stopped["status"] == "stopped"
+    resumed = run_case(case, tmp_path / "cut", resume=True)
+    assert resumed["status"] == "complete" and resumed["steps"] == full["steps"]
+    a, b = load_run(tmp_path / "full"), load_run(tmp_path / "cut")
+    np.testing.assert_array_equal(a.probe_t, b.probe_t)
+    for name in a.probes:
+        # same operations in the same order: equal to the last printed digit
+        np.testing.assert_array_equal(a.probes[name], b.probes[name])
+    for name in a.gauges:
+        np.testing.assert_array_equal(a.gauges[name], b.gauges[name])
+    frames = json.loads((tmp_path / "cut" / "run.json").read_text())["outputs"]
+    assert (tmp_path / "cut" / frames["frames"]).exists()
+
+
+def test_resume_refuses_a_different_case(tmp_path):
+    import pytest
+    from slosh.errors import CaseError
+    run_case(small_case(), tmp_path, max_steps=30)
+    other = load_case("spheric10-lateral-water", ["mps.spacing=0.01", "run.duration=0.12",
+                                                  "run.checkpoint_interval=0.05", "mps.gamma=0.02"])
+    with pytest.raises(CaseError, match="different case"):
+        run_case(other, tmp_path, resume=True)
