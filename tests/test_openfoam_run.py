@@ -5,6 +5,7 @@ thin-2D-mesh instability of OpenFOAM v1912 (issue 4) at the real resolution.
 """
 import json
 import math
+import os
 import shutil
 import tomllib
 
@@ -18,8 +19,9 @@ from slosh.cli import main
 from slosh.errors import NumericalFailure
 from slosh.results import load_run
 
+# skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
 pytestmark = [pytest.mark.openfoam,
-              pytest.mark.skipif(shutil.which("interFoam") is None,
+              pytest.mark.skipif(shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
                                  reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")]
 
 
@@ -112,6 +114,29 @@ def test_cosine_surface_is_filled_by_volume_fraction(tmp_path):
         # the initial column equals h + a cos(pi x / L) at the gauge cell to 0.1 mm (the
         # cell-average of the cosine differs from its centre value by a^2-order terms)
         assert values[0] == pytest.approx(eta, abs=1e-4)
+
+
+def test_coarse_3d_combined_motion_and_sample_interval(tmp_path):
+    # 3D: surge + roll + pitch through multiMotion, probes sampled every 10 ms
+    sets = ["run.duration=0.3", "vof.cell_size=0.05", "run.probe_interval=0.01", "run.checkpoint_interval=0.1",
+            "motion.kind='combined'", "motion.components=[{kind='surge', amplitude=0.03, period=1.5}, "
+            "{kind='roll', amplitude=0.1, period=1.9}, {kind='pitch', amplitude=0.05, period=1.2}]"]
+    case = load_case("thesis-roll", sets)
+    run_case(case, tmp_path)
+    run = check_files(tmp_path, case, 0.3)
+    # one sample per 10 ms (adjustableRunTime hits them exactly), plus the first step
+    assert len(run.probe_t) == pytest.approx(31, abs=1)
+    assert np.allclose(run.probe_t[-10:], np.round(run.probe_t[-10:], 2), atol=1e-9)
+    errors = wall_motion_error(case, tmp_path / "openfoam")
+    assert len(errors) == 3 and max(errors.values()) < 1e-9, errors
+
+
+def test_dam_break_column_is_filled_exactly(tmp_path):
+    case = load_case("dambreak-martin-moyce", ["run.duration=0.005", "vof.cell_size=0.005"])
+    run_case(case, tmp_path)
+    run = load_run(tmp_path)
+    # the column's edges lie on cell faces: the gauge inside reads its height to round-off
+    assert run.gauges["column"][0] == pytest.approx(case.liquid.column.height, abs=1e-6)
 
 
 def test_baffled_tank_runs(tmp_path):

@@ -73,7 +73,8 @@ def solver_logs(foam_dir: Path) -> list[Path]:
 
 
 def step_statistics(foam_dir: Path) -> dict:
-    """Time steps over all (resumed) runs: count, dt min / max / mean, solver wall time."""
+    """Time steps over all (resumed) runs: count, dt min / max / mean, end time, and the sum of
+    the logs' final ``ClockTime`` (whole seconds)."""
     states = [parse_log(p) for p in solver_logs(foam_dir)]
     ts, dts = [], []
     for k, s in enumerate(states):
@@ -91,4 +92,4 @@ def step_statistics(foam_dir: Path) -> dict:
     stats = {"min": float(dt.min()), "max": float(dt.max()), "mean": float(dt.mean())} if len(dt) else \
         {"min": None, "max": None, "mean": None}
     return {"time_steps": int(len(t)), "dt": stats, "end_time": float(t[-1]) if len(t) else 0.0,
-            "solver_wall_time_s": float(sum(s.clock for s in states))}
+            "log_clock_time_s": float(sum(s.clock for s in states))}

@@ -11,7 +11,8 @@ then ``DIR/probes.csv``, ``DIR/gauges.csv`` and ``DIR/run.json`` in the shared
 result format (:mod:`slosh.results`).  A crash of interFoam, or a time step that
 collapses below ``vof.min_dt``, raises :class:`~slosh.errors.NumericalFailure`
 with the last 30 log lines after writing what was sampled (status ``failed``);
-``resume=True`` restarts interFoam from the latest time directory.
+``resume=True`` restarts interFoam from the latest time directory; without it an
+existing ``DIR/openfoam`` is deleted and generated afresh.
 """
 from __future__ import annotations
 
@@ -52,24 +53,34 @@ def run_case(case, out, resume: bool = False, progress=None, n_processes: int | 
     out = Path(out)
     foam = out / "openfoam"
     started = time.perf_counter()
-    if resume and _resumable(foam, n):
+    resumed = resume and _resumable(foam, n)
+    if resumed:
         layout = _reopen(case, out, foam, n)
     else:
         if resume:
             log.info("nothing to resume in %s: starting afresh", foam)
         layout = _fresh(case, out, foam, n)
+    solver_time = [_previous_solver_time(out) if resumed else 0.0]
     manifest = _manifest(layout, n, "running", started)
     write_json(out / MANIFEST, manifest)
     try:
-        _solve(layout, n, progress)
+        _solve(layout, n, progress, solver_time)
     except BaseException as exc:
-        manifest = _finish(layout, out, n, "failed", started)
+        manifest = _finish(layout, out, n, "failed", started, solver_time[0])
         manifest["error"] = str(exc) if not isinstance(exc, KeyboardInterrupt) else "interrupted"
         write_json(out / MANIFEST, manifest)
         raise
-    manifest = _finish(layout, out, n, "complete", started)
+    manifest = _finish(layout, out, n, "complete", started, solver_time[0])
     write_json(out / MANIFEST, manifest)
     return manifest
+
+
+def _previous_solver_time(out: Path) -> float:
+    import json  # noqa: PLC0415
+    try:
+        return float(json.loads((out / MANIFEST).read_text()).get("solver_wall_time_s") or 0.0)
+    except (OSError, ValueError, TypeError):
+        return 0.0
 
 
 # ------------------------------------------------------------------ set-up
@@ -136,7 +147,8 @@ def _reopen(case, out: Path, foam: Path, n: int) -> Layout:
 
 
 # ------------------------------------------------------------------ solving
-def _solve(layout: Layout, n: int, progress) -> None:
+def _solve(layout: Layout, n: int, progress, solver_time: list[float]) -> None:
+    """Run interFoam, following its log; ``solver_time[0]`` accumulates its wall time."""
     foam = layout.foam_dir
     k = 0
     logfile = foam / "log.interFoam"
@@ -149,6 +161,7 @@ def _solve(layout: Layout, n: int, progress) -> None:
     state, low = LogState(), 0
     with open(logfile, "w") as fh, open(logfile, errors="replace") as reader:
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=tools.environment(n, foam), cwd=foam)
+        t0, base = time.perf_counter(), solver_time[0]
         try:
             while True:
                 rc = proc.poll()
@@ -163,6 +176,7 @@ def _solve(layout: Layout, n: int, progress) -> None:
                         f"last lines of {logfile}:\n" + tools.tail(logfile), state.times[-1], len(state.times))
                 if progress is not None and len(state.times) > seen:
                     progress(state.times[-1], len(state.times), f"dt={state.dts[-1]:.2e}")
+                solver_time[0] = base + time.perf_counter() - t0
                 if rc is not None:
                     break
                 time.sleep(POLL_S)
@@ -200,7 +214,7 @@ def _manifest(layout: Layout, n: int, status: str, started: float) -> dict:
             "dt": {"min": None, "max": None, "mean": None}, "wall_time_s": time.perf_counter() - started}
 
 
-def _finish(layout: Layout, out: Path, n: int, status: str, started: float) -> dict:
+def _finish(layout: Layout, out: Path, n: int, status: str, started: float, solver_time: float) -> dict:
     """Write ``probes.csv`` and ``gauges.csv`` from what OpenFOAM sampled; the manifest."""
     foam = layout.foam_dir
     t, probes = probe_table(foam, layout.plan)
@@ -210,7 +224,7 @@ def _finish(layout: Layout, out: Path, n: int, status: str, started: float) -> d
     manifest = _manifest(layout, n, status, started)
     stats = step_statistics(foam)
     manifest.update(time_steps=stats["time_steps"], dt=stats["dt"], simulated_time_s=stats["end_time"],
-                    solver_wall_time_s=stats["solver_wall_time_s"])
+                    solver_wall_time_s=solver_time)
     if stats["end_time"] > 0:
-        manifest["solver_wall_time_per_simulated_s"] = stats["solver_wall_time_s"] / stats["end_time"]
+        manifest["solver_wall_time_per_simulated_s"] = solver_time / stats["end_time"]
     return manifest

@@ -49,7 +49,9 @@ class Layout:
                               "max": float(max(a.sizes().max() for a in self._axes()))},
                 "empty_thickness": self.case.vof.empty_thickness if self.case.dimension == 2 else None,
                 "baffles": {"solid": len(self.mesh.baffles.solid), "zero_thickness": len(self.mesh.baffles.thin)},
-                "pressure_reference_point": self.p_ref_point, "sampling": self.plan.describe()}
+                "pressure_reference_point": self.p_ref_point, "sampling": self.plan.describe(),
+                "free_surface_frames": ("openfoam/postProcessing/freeSurface/<t>/alpha05.vtp"
+                                        if self.case.vof.write_surface and self.case.run.frame_interval > 0 else None)}
 
     def _axes(self):
         return (self.mesh.x, self.mesh.y) if self.case.dimension == 2 else (self.mesh.x, self.mesh.y, self.mesh.z)
@@ -116,7 +118,7 @@ def surface_elevation(case, x: np.ndarray) -> np.ndarray:
 def initial_alpha(case, mesh: TankMesh, centres: np.ndarray) -> np.ndarray:
     """Volume fraction of water in each cell (``centres``: ``(n, 3)``) under ``eta(x)``:
     the filled fraction of the cell height below the surface averaged over the cell
-    width (Simpson's rule), exact for a plane and to O(dx^4) for the cosine."""
+    width (Simpson's rule over the cell's x-extent)."""
     xc, yc = centres[:, 0], centres[:, 1]
     ix = np.clip(np.searchsorted(mesh.x.nodes, xc) - 1, 0, len(mesh.x.nodes) - 2)
     iy = np.clip(np.searchsorted(mesh.y.nodes, yc) - 1, 0, len(mesh.y.nodes) - 2)
