@@ -4,9 +4,8 @@
   mean (weight function of the case, radius ``re_number_density l0``) of the
   pressures of fluid and wall particles around it;
 - wave gauge: a vertical line at ``x`` (and ``z``) in the tank frame; the liquid
-  column height ``eta = N l0^D / A``, with ``N`` the fluid particles inside a strip
-  of half-width ``l0`` around the line (``A`` its width in 2D, its area in 3D,
-  clipped to the tank).
+  column height, the liquid volume in a thin strip around the line divided by the
+  strip's width (:class:`Gauges`).
 """
 from __future__ import annotations
 
@@ -45,29 +44,32 @@ class Probes:
 
 
 class Gauges:
+    """Liquid column heights: the liquid volume near the gauge line divided by the width.
+
+    Each fluid particle carries the volume ``l0^D`` and is counted with the tent weight
+    ``max(0, 1 - |x - x_g| / l0)`` (times the same in ``z`` in 3D), whose integral is
+    ``l0`` (``l0^2``): ``eta = sum(weights) l0``.  On the initial lattice this is the
+    number of particles in the column under the gauge times ``l0``; between columns it
+    interpolates, so the reading moves continuously with the particles.
+    """
+
     def __init__(self, solver):
         case = solver.case
         self.solver = solver
         self.names = [g.name for g in case.gauges]
-        l0 = solver.l0
-        self.half = l0
+        self.l0 = solver.l0
         self.x = np.array([g.x for g in case.gauges], dtype=float)
-        size = solver.layout.snapped
-        widths = np.minimum(self.x + l0, size["length"]) - np.maximum(self.x - l0, 0.0)
         if case.dimension == 3:
             self.z = np.array([g.z if g.z is not None else case.tank.width / 2 for g in case.gauges])
-            depth = np.minimum(self.z + l0, size["width"]) - np.maximum(self.z - l0, 0.0)
-            widths = widths * depth
-        self.area = widths
-        self.volume = l0 ** case.dimension
 
     def __call__(self, t: float, fluid_tank: np.ndarray) -> np.ndarray:
         if not self.names:
             return np.zeros(0)
         out = np.zeros(len(self.names))
+        l0 = self.l0
         for k, x in enumerate(self.x):
-            inside = np.abs(fluid_tank[:, 0] - x) < self.half
+            w = np.maximum(0.0, 1.0 - np.abs(fluid_tank[:, 0] - x) / l0)
             if self.solver.dim == 3:
-                inside &= np.abs(fluid_tank[:, 2] - self.z[k]) < self.half
-            out[k] = inside.sum() * self.volume / self.area[k]
+                w *= np.maximum(0.0, 1.0 - np.abs(fluid_tank[:, 2] - self.z[k]) / l0)
+            out[k] = w.sum() * l0
         return out

@@ -77,6 +77,9 @@ class MpsSolver:
         self.dummy_parent = self.layout.dummy_parent
         self.walls = REGISTRIES["wall_pressure"][cfg.wall_pressure](self)
         self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver]()
+        # no particle in a tank of height H can physically move faster than free fall from
+        # the roof plus the wall speed; 20 times that is divergence, not an impact
+        self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))
         self.solver_rebuilds = 0
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0)
         self.timings = defaultdict(float)
@@ -255,6 +258,12 @@ class MpsSolver:
             raise NumericalFailure(f"NaN/Inf in {int(bad.sum())} fluid particles (first: particle {k})", t, self.step_count)
         if not np.isfinite(self.pressure).all():
             raise NumericalFailure("NaN/Inf in the pressure", t, self.step_count)
+        speed2 = np.einsum("nd,nd->n", self.velocity[:nf], self.velocity[:nf])
+        k = int(np.argmax(speed2))
+        if speed2[k] > self.speed_limit**2:
+            raise NumericalFailure(f"particle {k} at {np.round(self.position[k], 4).tolist()} m moves at "
+                                   f"{math.sqrt(speed2[k]):.3g} m/s, above the physical bound {self.speed_limit:.3g} m/s "
+                                   "(20 x (sqrt(2 g H) + wall speed)): the run diverges", t, self.step_count)
         tank = self.motion.to_tank(self.position[:nf], t)
         size = self.layout.snapped
         extent = [size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else [])

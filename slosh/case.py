@@ -154,9 +154,9 @@ class MpsConfig:
     alpha_ratio: float = 0.9
     re_number_density: float = 2.1
     re_laplacian: float = 4.01
-    courant: float = 0.2
+    courant: float = 0.1
     dt: float = 0.0
-    dt_max: float = 2.0e-3
+    dt_max: float = 1.0e-3
     collision: bool = True
     collision_distance: float = 0.5
     collision_restitution: float = 0.2

@@ -1,0 +1,193 @@
+"""``slosh bench``: speed of each method, measured, never asserted.
+
+For every resolution the MPS benchmark runs in a fresh child process (so that the
+peak resident memory is that resolution's own): a few warm-up steps, then a fixed
+number of timed steps.  It records particles by kind, steps, simulated time, wall
+time, particle-steps per second, wall time per simulated second, time per phase,
+pressure-solver iterations, peak memory, and the step cost in units of one sparse
+matrix-vector product with the same pressure matrix timed in the same process (a
+figure that moves little with the machine's load).  The exponent of cost per step
+against particle count is fitted over the resolutions.  The VOF benchmark runs
+OpenFOAM for a short simulated time per cell size.  Results go to ``bench.json``
+and ``bench.md``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+from slosh.results import write_json, atomic_write_bytes
+
+log = logging.getLogger(__name__)
+DEFAULT_CASE = "spheric10-roof"
+
+
+def _spmv_seconds(matrix, repeats: int = 30) -> float:
+    x = np.random.default_rng(0).standard_normal(matrix.shape[0])
+    matrix @ x
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        matrix @ x
+    return (time.perf_counter() - t0) / repeats
+
+
+def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: int, queue) -> None:
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+    import mps.pressure as pressure  # noqa: PLC0415
+    import mps.step as step_module  # noqa: PLC0415
+    from slosh.case import load_case  # noqa: PLC0415
+    try:
+        with threadpool_limits(limits=1):
+            case = load_case(case_name, overrides)
+            last = {}
+            original = pressure.assemble
+
+            def spy(*args, **kwargs):
+                last["matrix"] = original(*args, **kwargs)
+                return last["matrix"]
+
+            step_module.assemble = spy
+            solver = step_module.MpsSolver(case)
+            for _ in range(warmup):
+                solver.step()
+            solver.timings.clear()
+            iterations = []
+            t0 = time.perf_counter()
+            sim0 = solver.t
+            for _ in range(steps):
+                iterations.append(solver.step().iterations)
+            wall = time.perf_counter() - t0
+            spmv = _spmv_seconds(last["matrix"])
+        counts = solver.layout.counts
+        per_step = wall / steps
+        queue.put({
+            "case": case_name, "overrides": overrides, "spacing": case.mps.spacing, "dimension": case.dimension,
+            "particles": counts, "pressure_unknowns_max": int(last["matrix"].shape[0]),
+            "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup,
+            "simulated_time_s": solver.t - sim0, "wall_time_s": wall, "wall_per_step_s": per_step,
+            "particle_steps_per_s": counts["total"] * steps / wall,
+            "wall_per_simulated_s": wall / max(solver.t - sim0, 1e-300),
+            "time_per_phase_s": {k: v / steps for k, v in solver.timings.items()},
+            "pressure_fraction": solver.timings["pressure_solve"] / wall,
+            "ppe_iterations_mean": float(np.mean(iterations)), "ppe_iterations_max": int(np.max(iterations)),
+            "spmv_s": spmv, "step_cost_in_spmv": per_step / spmv,
+            "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "bytes_per_particle": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / counts["total"],
+            "variants": {k: getattr(case.mps, k) for k in ("weight", "gradient", "free_surface", "ppe_source",
+                                                          "wall_pressure", "pressure_solver")},
+        })
+    except Exception as exc:  # reported to the parent, which raises
+        queue.put({"error": f"{type(exc).__name__}: {exc}"})
+
+
+def bench_mps(case: str, resolutions: list[float], steps: int, warmup: int = 3, overrides=()) -> list[dict]:
+    """One child process per resolution; returns the rows in resolution order."""
+    ctx = mp.get_context("fork")
+    rows = []
+    for spacing in resolutions:
+        queue = ctx.Queue()
+        proc = ctx.Process(target=_bench_mps_child,
+                           args=(case, list(overrides) + [f"mps.spacing={spacing}"], steps, warmup, queue))
+        proc.start()
+        row = queue.get()
+        proc.join()
+        if "error" in row:
+            raise RuntimeError(f"benchmark at spacing {spacing} failed: {row['error']}")
+        log.info("mps %s at %g m: %.0f particle-steps/s", case, spacing, row["particle_steps_per_s"])
+        rows.append(row)
+    return rows
+
+
+def bench_vof(case: str, resolutions: list[float], duration: float, out: Path) -> list[dict]:
+    from comparisons.openfoam.runner import run_case  # noqa: PLC0415
+    from slosh.case import load_case  # noqa: PLC0415
+    rows = []
+    for cell in resolutions:
+        c = load_case(case, [f"vof.cell_size={cell}", f"run.duration={duration}", "run.frame_interval=0"])
+        t0 = time.perf_counter()
+        m = run_case(c, out / f"vof-{cell:g}")
+        wall = time.perf_counter() - t0
+        steps = m.get("time_steps") or 0
+        cells = m.get("cells") or 0
+        rows.append({"case": case, "cell_size": cell, "cells": cells, "steps": steps, "simulated_time_s": duration,
+                     "wall_time_s": wall, "wall_per_simulated_s": wall / duration,
+                     "cell_steps_per_s": cells * steps / wall if wall > 0 else None,
+                     "dt": m.get("dt"), "n_processes": m.get("n_processes", 1)})
+    return rows
+
+
+def scaling_exponent(rows: list[dict], size_key: str = "particles") -> float | None:
+    """Slope of log(wall per step) against log(size) over the resolutions."""
+    if len(rows) < 2:
+        return None
+    n = [r[size_key]["total"] if isinstance(r[size_key], dict) else r[size_key] for r in rows]
+    cost = [r.get("wall_per_step_s") or r["wall_time_s"] / max(r["steps"], 1) for r in rows]
+    return float(np.polyfit(np.log(n), np.log(cost), 1)[0])
+
+
+def markdown(result: dict) -> str:
+    lines = ["# slosh bench", "", f"machine: {result['machine']}", ""]
+    if result.get("mps"):
+        lines += [f"## MPS, {result['mps'][0]['case']} ({result['mps'][0]['dimension']}D)", "",
+                  "| spacing (m) | particles (fluid/wall/dummy) | steps | particle-steps/s | ms/step | wall s per sim s |"
+                  " neighbours | operators | assembly | solve (setup) | PPE its | step/SpMV | peak MB | B/particle |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in result["mps"]:
+            p, ph = r["particles"], r["time_per_phase_s"]
+            lines.append(
+                f"| {r['spacing']:g} | {p['total']} ({p['fluid']}/{p['wall']}/{p['dummy']}) | {r['steps']} | "
+                f"{r['particle_steps_per_s']:,.0f} | {1e3 * r['wall_per_step_s']:.1f} | {r['wall_per_simulated_s']:.1f} | "
+                f"{1e3 * ph.get('neighbours', 0):.1f} | {1e3 * ph.get('operators', 0):.1f} | "
+                f"{1e3 * ph.get('pressure_assembly', 0):.1f} | {1e3 * ph.get('pressure_solve', 0):.1f} "
+                f"({1e3 * ph.get('pressure_setup', 0):.1f}) | {r['ppe_iterations_mean']:.1f} | "
+                f"{r['step_cost_in_spmv']:.0f} | {r['peak_memory_mb']:.0f} | {r['bytes_per_particle']:.0f} |")
+        if result.get("mps_exponent") is not None:
+            lines += ["", f"cost per step ~ N^{result['mps_exponent']:.2f} over these resolutions"]
+    if result.get("vof"):
+        lines += ["", f"## VOF (interFoam), {result['vof'][0]['case']}", "",
+                  "| cell (m) | cells | steps | sim s | wall s | wall s per sim s | processes |", "|---|---|---|---|---|---|---|"]
+        for r in result["vof"]:
+            lines.append(f"| {r['cell_size']:g} | {r['cells']} | {r['steps']} | {r['simulated_time_s']:g} | "
+                         f"{r['wall_time_s']:.1f} | {r['wall_per_simulated_s']:.1f} | {r['n_processes']} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_bench(method: str, case: str, resolutions, steps: int, duration: float, out: Path, overrides=()) -> dict:
+    import os  # noqa: PLC0415
+    import platform  # noqa: PLC0415
+    out.mkdir(parents=True, exist_ok=True)
+    result = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
+              "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    if method in ("mps", "all"):
+        result["mps"] = bench_mps(case, resolutions or [0.01, 0.005], steps, overrides=overrides)
+        result["mps_exponent"] = scaling_exponent(result["mps"])
+    if method in ("vof", "all"):
+        result["vof"] = bench_vof(case, resolutions or [0.02, 0.01, 0.005], duration, out)
+    write_json(out / "bench.json", result)
+    atomic_write_bytes(out / "bench.md", markdown(result).encode())
+    return result
+
+
+# ------------------------------------------------------------------ CLI
+def add_arguments(parser) -> None:
+    parser.add_argument("method", nargs="?", default="mps", choices=["mps", "vof", "all"])
+    parser.add_argument("case", nargs="?", default=DEFAULT_CASE)
+    parser.add_argument("--resolutions", type=lambda s: [float(v) for v in s.split(",")], default=None,
+                        help="comma-separated spacings / cell sizes in m (default: 0.01,0.005 for MPS)")
+    parser.add_argument("--steps", type=int, default=50, help="timed MPS steps per resolution")
+    parser.add_argument("--duration", type=float, default=0.2, help="simulated seconds per VOF resolution")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--out", default="bench")
+
+
+def main(args) -> int:
+    result = run_bench(args.method, args.case, args.resolutions, args.steps, args.duration, Path(args.out), args.set)
+    print(markdown(result))
+    print(f"written: {Path(args.out) / 'bench.json'}, {Path(args.out) / 'bench.md'}")
+    return 0

@@ -1,0 +1,125 @@
+"""Physics checks every particle code must pass (cases.md D), with the MPS defaults.
+
+Each tolerance is stated and justified where it is used.  Checks the solver does
+not meet are marked ``xfail(strict=True)`` with the measured value in the reason:
+they are findings, and they turn into failures the day the solver improves (so the
+marker must then be removed).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from comparisons.metrics import dominant_period
+from mps.runner import run_case
+from mps.step import MpsSolver
+from reference.experiments import load_experiment
+from slosh.case import load_case
+from slosh.results import load_run
+
+RHO, G = 1000.0, 9.81
+
+
+@pytest.fixture(scope="module")
+def hydrostatic(tmp_path_factory):
+    """2 s of the still tank at 5 mm: 20 particles over the 0.1 m depth."""
+    out = tmp_path_factory.mktemp("hydrostatic")
+    case = load_case("hydrostatic", ["run.frame_interval=0", "run.duration=2.0"])
+    run_case(case, out)
+    run = load_run(out)
+    return case, run
+
+
+def test_hydrostatic_bottom_pressure(hydrostatic):
+    case, run = hydrostatic
+    assert case.depth / case.mps.spacing >= 20
+    late = run.probe_t >= run.probe_t[-1] - 0.5
+    mean = run.probes["bottom"][late].mean()
+    expected = RHO * G * case.depth
+    # 3 %: the probe averages wall particles (on the wall) and fluid particles up to 2.1 l0
+    # above it, whose hydrostatic pressure is lower by up to 2 rho g l0 = 10 % of rho g h,
+    # weighted towards the wall; plus the MPS pressure noise, averaged out over 0.5 s
+    assert abs(mean / expected - 1) < 0.03, f"bottom pressure {mean:.1f} Pa vs rho g h = {expected:.1f} Pa"
+
+
+def test_hydrostatic_surface_stays_at_depth(hydrostatic):
+    case, run = hydrostatic
+    eta = run.gauges["centre"]
+    # the liquid column height at the centre stays within one spacing of the depth
+    # (the gauge counts particles: one particle too many or too few is l0)
+    assert np.abs(eta - case.depth).max() <= case.mps.spacing + 1e-12
+
+
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-14: surface particles of the still tank are ejected "
+                   "by the one-sided pressure gradient at the free surface; max speed 0.44 sqrt(g h) over 2 s")
+def test_still_tank_max_speed():
+    case = load_case("hydrostatic", ["run.duration=1.0"])
+    solver = MpsSolver(case)
+    peak = 0.0
+    while solver.t < case.run.duration:
+        solver.step()
+        peak = max(peak, float(np.abs(solver.velocity[:solver.n_fluid]).max()))
+    # 2 % of the long-wave speed sqrt(g h): a still tank must stay still
+    assert peak < 0.02 * math.sqrt(G * case.depth), f"max speed {peak:.3f} m/s"
+
+
+@pytest.fixture(scope="module")
+def surge_front():
+    """Surge front z(t) of the Martin & Moyce column (a = 2.25 in, 20 particles across)."""
+    case = load_case("dambreak-martin-moyce")
+    a = case.liquid.column.width
+    solver = MpsSolver(case)
+    times, fronts = [0.0], [a]
+    scale = math.sqrt(2 * G / a)
+    while solver.t * scale < 3.2:
+        solver.step()
+        times.append(solver.t * scale)
+        fronts.append(solver.position[:solver.n_fluid, 0].max() / a)
+    return np.array(times), np.array(fronts)
+
+
+def _front_errors(surge_front, t_range):
+    times, fronts = surge_front
+    errors = []
+    a = 0.05715
+    scale = math.sqrt(2 * G / a)
+    for series in load_experiment("martin-moyce-1952-a2.25in").of("surge_front"):
+        t, z = series.x * scale, series.y / a        # back to t sqrt(2g/a), z/a
+        keep = (t >= t_range[0]) & (t < t_range[1])
+        errors.append(np.interp(t[keep], times, fronts) / z[keep] - 1)
+    return np.concatenate(errors)
+
+
+def test_dambreak_front_regression_guard(surge_front):
+    err = _front_errors(surge_front, (0.0, 3.0))
+    # Not the issue's 10 % (see the xfail below): a regression guard.  Measured on
+    # 2026-12-14: the front leads both digitisations of Martin & Moyce by at most 22 %
+    # (t sqrt(2g/a) ~ 1.2) and by 6-12 % for 2 <= t sqrt(2g/a) < 3.  25 % / 15 % leave
+    # room for the two digitisations' own spread (up to 0.09 a) and nothing more.
+    assert np.abs(err).max() < 0.25, f"relative front errors {np.round(err, 3)}"
+    late = _front_errors(surge_front, (2.0, 3.0))
+    assert np.abs(late).max() < 0.15, f"relative front errors {np.round(late, 3)}"
+    assert np.all(err > -0.05), "the MPS front must not lag the experiment (it has no gate to open)"
+
+
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-14: the MPS front leads Martin & Moyce by up to 22 % at "
+                   "t sqrt(2g/a) = 1.2 (the experiment's gate opening delays the early collapse; every variant "
+                   "we have leads by 12-21 % there)")
+def test_dambreak_front_whole_range(surge_front):
+    err = _front_errors(surge_front, (0.0, 3.0))
+    assert np.abs(err).max() < 0.10, f"relative front errors {np.round(err, 3)}"
+
+
+def test_free_sloshing_period(tmp_path):
+    case = load_case("free-sloshing", ["run.frame_interval=0"])
+    run_case(case, tmp_path)
+    run = load_run(tmp_path)
+    k = math.pi / case.tank.length
+    closed = 2 * math.pi / math.sqrt(G * k * math.tanh(k * case.depth))
+    left = dominant_period(run.gauge_t, run.gauges["left"])
+    right = dominant_period(run.gauge_t, run.gauges["right"])
+    measured = 0.5 * (left["period_zero_crossing_s"] + right["period_zero_crossing_s"])
+    # 3 %: the linear period of a 5 %-of-depth wave (the nonlinear and viscous shifts are
+    # below 0.5 %) measured over about 3.7 periods; the particle resolution (20 over the
+    # depth) is what the remaining tolerance covers
+    assert abs(measured / closed - 1) < 0.03, f"period {measured:.4f} s vs closed form {closed:.4f} s"
