@@ -57,7 +57,7 @@ def _resolution(res: dict) -> str:
         elif isinstance(value, dict):
             parts.append(f"{key} " + "/".join(fmt(v) for v in value.values()))
         elif value is not None:
-            parts.append(f"{key.replace('n_', '')} {fmt(value)}")
+            parts.append(f"{key.removeprefix('n_').replace('_', ' ')} {fmt(value)}")
     return ", ".join(parts) or "-"
 
 
