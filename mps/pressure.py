@@ -113,7 +113,13 @@ class AmgCg:
         saved = np.random.get_state()
         np.random.seed(20120101)
         try:
-            self.ml = pyamg.smoothed_aggregation_solver(matrix, symmetry="symmetric", max_coarse=500)
+            # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
+            # correction: a symmetric V-cycle (as CG needs) at half the cost of pyamg's
+            # default symmetric sweeps; measured fewer SpMV-equivalents per step here
+            self.ml = pyamg.smoothed_aggregation_solver(
+                matrix, symmetry="symmetric", max_coarse=500,
+                presmoother=("gauss_seidel", {"sweep": "forward"}),
+                postsmoother=("gauss_seidel", {"sweep": "backward"}))
         finally:
             np.random.set_state(saved)
         self.age = 0

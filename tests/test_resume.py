@@ -37,7 +37,8 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
 def test_resume_refuses_a_different_case(tmp_path):
     import pytest
     from slosh.errors import CaseError
-    run_case(small_case(), tmp_path, max_steps=30)
+    run_case(small_case(), tmp_path, max_steps=80)   # past the first checkpoint (0.05 s)
+    assert (tmp_path / "checkpoint.npz").exists()
     other = load_case("spheric10-lateral-water", ["mps.spacing=0.01", "run.duration=0.12",
                                                   "run.checkpoint_interval=0.05", "mps.gamma=0.02"])
     with pytest.raises(CaseError, match="different case"):
