@@ -408,6 +408,8 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: str = "local", workers: i
                 and not (job.out / MANIFEST).exists():
             write_json(job.out / ERROR_FILE, {"status": "failed", "error": result["error"], "method": job.method,
                                               "fingerprint": job.fingerprint})
+        if result["status"] == "complete":
+            (job.out / ERROR_FILE).unlink(missing_ok=True)  # a retried point that now succeeds
         job.state, job.error, job.result = result["status"], result.get("error"), result
         report(f"done   {job.name} [{job.method}]: {job.state}"
                + (f" in {result['wall_time_s']:.1f} s" if "wall_time_s" in result else "")

@@ -34,6 +34,7 @@ import numpy as np
 
 from comparisons.compare import SMOOTHING_MS
 from comparisons.metrics import dominant_period, impact_peaks
+from comparisons.sweep import format_value
 from slosh.results import load_run
 
 IMPACT_FRACTION = 0.1  # of rho g h above the still-tank pressure at the probe
@@ -139,7 +140,9 @@ def _format(value) -> str:
     return str(value)
 
 
-def write_csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict], exact: tuple[str, ...] = ()) -> None:
+    """Rows as CSV; the ``exact`` columns (the varied keys) are written as in the point
+    names, everything else with 6 significant digits."""
     columns: list[str] = []
     for row in rows:
         columns += [c for c in row if c not in columns]
@@ -147,7 +150,8 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(columns)
     for row in rows:
-        writer.writerow([_format(row.get(c, "")) for c in columns])
+        writer.writerow([format_value(row[c]) if c in exact and c in row else _format(row.get(c, ""))
+                         for c in columns])
     from slosh.results import atomic_write_bytes  # noqa: PLC0415
     atomic_write_bytes(path, buf.getvalue().encode())
 
@@ -155,7 +159,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 def write_summary(out: Path, sweep, jobs) -> list[dict]:
     """Write ``summary.csv`` and ``sweep.html`` into ``out``; returns the rows."""
     rows = summary_rows(sweep, jobs)
-    write_csv(Path(out) / SUMMARY, rows)
+    write_csv(Path(out) / SUMMARY, rows, exact=tuple(sweep.vary))
     write_html(Path(out) / HTML, sweep, rows)
     return rows
 
