@@ -176,17 +176,39 @@ def run_bench(method: str, case: str, resolutions, steps: int, duration: float, 
 
 # ------------------------------------------------------------------ CLI
 def add_arguments(parser) -> None:
-    parser.add_argument("method", nargs="?", default="mps", choices=["mps", "vof", "all"])
-    parser.add_argument("case", nargs="?", default=DEFAULT_CASE)
+    parser.add_argument("target", nargs="*", metavar="[mps|vof|all] [CASE]",
+                        help=f"method (default mps) and case (default {DEFAULT_CASE})")
     parser.add_argument("--resolutions", type=lambda s: [float(v) for v in s.split(",")], default=None,
                         help="comma-separated spacings / cell sizes in m (default: 0.01,0.005 for MPS)")
     parser.add_argument("--steps", type=int, default=50, help="timed MPS steps per resolution")
     parser.add_argument("--duration", type=float, default=0.2, help="simulated seconds per VOF resolution")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--out", default="bench")
+    parser.add_argument("--vs-error", action="store_true",
+                        help="speed against error: MPS and VOF at three resolutions each, scored against the reference")
+    parser.add_argument("--vof-resolutions", type=lambda s: [float(v) for v in s.split(",") if v], default=None,
+                        help="VOF cell sizes for --vs-error (default 0.02,0.01,0.005; empty: no VOF)")
+
+
+def _method_and_case(target: list[str]) -> tuple[str, str]:
+    from slosh.errors import CaseError  # noqa: PLC0415
+    method = target[0] if target and target[0] in ("mps", "vof", "all") else "mps"
+    rest = target[1:] if target and target[0] in ("mps", "vof", "all") else target
+    if len(rest) > 1:
+        raise CaseError("bench", " ".join(target), "expected [mps|vof|all] [CASE]")
+    return method, rest[0] if rest else DEFAULT_CASE
 
 
 def main(args) -> int:
+    args.method, args.case = _method_and_case(args.target)
+    if args.vs_error:
+        from comparisons.speed_error import vs_error  # noqa: PLC0415
+        case = args.case
+        vs_error(case, args.resolutions or [0.02, 0.01, 0.005], [0.02, 0.01, 0.005] if args.vof_resolutions is None else args.vof_resolutions,
+                          args.duration if args.duration != 0.2 else None, Path(args.out), args.set)
+        print((Path(args.out) / "speed_vs_error.md").read_text())
+        print(f"written: {Path(args.out) / 'speed_vs_error.png'}")
+        return 0
     result = run_bench(args.method, args.case, args.resolutions, args.steps, args.duration, Path(args.out), args.set)
     print(markdown(result))
     print(f"written: {Path(args.out) / 'bench.json'}, {Path(args.out) / 'bench.md'}")

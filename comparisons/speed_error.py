@@ -1,0 +1,134 @@
+"""Speed against error: ``slosh bench --vs-error CASE``.
+
+MPS at three or more spacings and VOF at three or more cell sizes run to the same
+simulated time; each run is scored against the case's best reference and the wall
+time is plotted against the error (log-log) with the Pareto front marked.
+
+References, as the issue prescribes: ``rho g h`` for ``hydrostatic`` (mean bottom
+pressure over the last half second), the linear natural period for ``free-sloshing``
+(zero-crossing period of the wall gauges), the experiment's impact-peak statistics
+where the case names an experiment, otherwise the finest VOF run
+(:func:`comparisons.compare.default_references`).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from slosh.case import load_case
+from slosh.cli import load_method
+from slosh.results import atomic_write_bytes, load_run, write_json
+
+log = logging.getLogger(__name__)
+
+
+def _run(case_name: str, method: str, overrides: list[str], out: Path):
+    case = load_case(case_name, overrides)
+    if (out / "run.json").exists():
+        old = json.loads((out / "run.json").read_text())
+        if old.get("status") == "complete" and old.get("case") == case.to_dict():
+            return load_run(out)
+    load_method(method)(case, out)
+    return load_run(out)
+
+
+def _hydrostatic_error(run) -> tuple[float, str]:
+    case = run.manifest["case"]
+    late = run.probe_t >= run.probe_t[-1] - 0.5
+    expected = case["liquid"]["density"] * case["liquid"]["gravity"] * case["liquid"]["depth"]
+    return abs(run.probes["bottom"][late].mean() / expected - 1), "|bottom pressure / (rho g h) - 1|"
+
+
+def _period_error(run) -> tuple[float, str]:
+    from comparisons.metrics import dominant_period  # noqa: PLC0415
+    c = run.manifest["case"]
+    k = math.pi / c["tank"]["length"]
+    closed = 2 * math.pi / math.sqrt(c["liquid"]["gravity"] * k * math.tanh(k * c["liquid"]["depth"]))
+    periods = [dominant_period(run.gauge_t, eta)["period_zero_crossing_s"] for eta in run.gauges.values()]
+    return abs(float(np.nanmean(periods)) / closed - 1), "|period / linear period - 1|"
+
+
+def score_runs(case_name: str, runs: list) -> list[dict]:
+    """One error figure per run, with what it is."""
+    if case_name == "hydrostatic":
+        errors = [_hydrostatic_error(r) for r in runs]
+    elif case_name == "free-sloshing":
+        errors = [_period_error(r) for r in runs]
+    else:
+        from comparisons import compare  # noqa: PLC0415
+        from reference.experiments import resolve  # noqa: PLC0415
+        case = runs[0].manifest["case"]
+        experiment = resolve(case.get("reference")) if case.get("reference") else None
+        scored = compare.score(runs, compare.default_references(runs, experiment))
+        errors = [(m["summary"]["error"], m["summary"]["error_name"]) for m in scored["methods"].values()]
+    from comparisons.compare import resolution, resolution_size  # noqa: PLC0415
+    rows = []
+    for run, (error, name) in zip(runs, errors):
+        res = resolution(run)
+        rows.append({"method": run.method, "resolution_m": resolution_size(run),
+                     "size": res.get("fluid_particles") or res.get("particles") or res.get("cells"),
+                     "wall_time_s": run.manifest.get("wall_time_s"), "error": error, "error_name": name,
+                     "path": str(run.path)})
+    return rows
+
+
+def pareto(rows: list[dict]) -> list[bool]:
+    """True for runs no other run beats in both wall time and error."""
+    flags = []
+    for r in rows:
+        dominated = any(o is not r and o["wall_time_s"] <= r["wall_time_s"] and o["error"] <= r["error"]
+                        and (o["wall_time_s"] < r["wall_time_s"] or o["error"] < r["error"]) for o in rows)
+        flags.append(bool(np.isfinite(r["error"])) and not dominated)
+    return flags
+
+
+def plot(rows: list[dict], path: Path, title: str) -> None:
+    import matplotlib  # noqa: PLC0415
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for method, marker in (("mps", "o"), ("vof", "s"), ("linear", "^")):
+        pts = [r for r in rows if r["method"] == method and np.isfinite(r["error"]) and r["error"] > 0]
+        if pts:
+            ax.loglog([p["wall_time_s"] for p in pts], [p["error"] for p in pts], marker + "-", label=method)
+            for p in pts:
+                ax.annotate(f"{p['resolution_m']:g} m", (p["wall_time_s"], p["error"]), fontsize=7,
+                            textcoords="offset points", xytext=(4, 4))
+    front = sorted((r for r, f in zip(rows, pareto(rows)) if f and r["error"] > 0), key=lambda r: r["wall_time_s"])
+    if front:
+        ax.loglog([r["wall_time_s"] for r in front], [r["error"] for r in front], "k--", lw=1, label="Pareto front")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel(rows[0]["error_name"] if rows else "error")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, out: Path, overrides=()) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    base = list(overrides) + ["run.frame_interval=0"] + ([f"run.duration={duration}"] if duration else [])
+    runs = [_run(case_name, "mps", base + [f"mps.spacing={s}"], out / f"mps-{s:g}") for s in mps_spacings]
+    if vof_cells and shutil.which("interFoam"):
+        runs += [_run(case_name, "vof", base + [f"vof.cell_size={c}"], out / f"vof-{c:g}") for c in vof_cells]
+    elif vof_cells:
+        log.warning("interFoam not found: VOF left out of the speed-against-error study")
+    rows = score_runs(case_name, runs)
+    for row, front in zip(rows, pareto(rows)):
+        row["pareto"] = front
+    plot(rows, out / "speed_vs_error.png", f"{case_name}: wall time against error")
+    result = {"case": case_name, "duration_s": duration, "rows": rows}
+    write_json(out / "speed_vs_error.json", result)
+    lines = [f"# Speed against error: {case_name}", "", f"error: {rows[0]['error_name'] if rows else ''}", "",
+             "| method | resolution (m) | particles / cells | wall time (s) | error | Pareto |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r['method']} | {r['resolution_m']} | {r['size']} | {r['wall_time_s']:.1f} | {r['error']:.4g} | "
+              f"{'yes' if r['pareto'] else ''} |" for r in rows]
+    atomic_write_bytes(out / "speed_vs_error.md", ("\n".join(lines) + "\n").encode())
+    return result

@@ -1,0 +1,30 @@
+"""The benchmarks run and write their figures (speed itself is never asserted)."""
+import json
+
+from slosh.cli import main
+
+
+def test_bench_mps_writes_its_figures(tmp_path, capsys):
+    code = main(["bench", "mps", "hydrostatic", "--resolutions", "0.0125,0.01", "--steps", "3",
+                 "--out", str(tmp_path)])
+    assert code == 0
+    result = json.loads((tmp_path / "bench.json").read_text())
+    rows = result["mps"]
+    assert [r["spacing"] for r in rows] == [0.0125, 0.01]
+    for r in rows:
+        assert r["steps"] == 3 and r["particles"]["total"] > r["particles"]["fluid"] > 0
+        assert r["particle_steps_per_s"] > 0 and r["peak_memory_mb"] > 0 and r["step_cost_in_spmv"] > 0
+        assert {"neighbours", "operators", "pressure_assembly", "pressure_solve"} <= set(r["time_per_phase_s"])
+    assert result["mps_exponent"] is not None
+    assert "particle-steps/s" in (tmp_path / "bench.md").read_text()
+
+
+def test_bench_vs_error_writes_plot_and_table(tmp_path):
+    code = main(["bench", "--vs-error", "hydrostatic", "--resolutions", "0.0125,0.01,0.008",
+                 "--vof-resolutions", "", "--duration", "0.05", "--out", str(tmp_path)])
+    assert code == 0
+    result = json.loads((tmp_path / "speed_vs_error.json").read_text())
+    assert [r["resolution_m"] for r in result["rows"]] == [0.0125, 0.01, 0.008]
+    assert all(r["error_name"].startswith("|bottom pressure") for r in result["rows"])
+    assert any(r["pareto"] for r in result["rows"])
+    assert (tmp_path / "speed_vs_error.png").stat().st_size > 1000
