@@ -30,25 +30,22 @@ import json
 import logging
 import os
 import shutil
-import tempfile
-import threading
-import time
+import sys
 import tomllib
-import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from slosh.case import CASES_DIR, apply_overrides, case_from_dict, case_path, parse_value
+from slosh.case import CASES_DIR, case_path, parse_value
 from slosh.errors import CaseError
 from slosh.results import MANIFEST, atomic_write_bytes, write_json
+
+from .sweep_tasks import ERROR_FILE, build_case, run_dask, run_local, run_point  # noqa: F401  (run_point: the task)
 
 log = logging.getLogger("slosh.sweep")
 
 SWEEPS_DIR = CASES_DIR / "sweeps"
-ERROR_FILE = "sweep-error.json"
 SPEC_FILE = "sweep.json"
-BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 # --------------------------------------------------------------------------- values and grids
@@ -156,22 +153,6 @@ class Sweep:
                 "unset": self.unset, "methods": self.methods, "description": self.description}
 
 
-def build_case(text: str, name: str, source: str, unset: list[str], overrides: dict[str, Any]):
-    """Parse case TOML ``text``, delete the ``unset`` dotted keys, apply ``overrides``,
-    validate.  Used identically by the planner and by every worker."""
-    data = tomllib.loads(text)
-    data.setdefault("name", name)
-    for key in unset:
-        node, parts = data, key.split(".")
-        for part in parts[:-1]:
-            node = node.get(part, {})
-            if not isinstance(node, dict):
-                raise CaseError(f"unset {key}", node, f"'{part}' is not a table")
-        node.pop(parts[-1], None)
-    apply_overrides(data, dict(overrides))
-    return case_from_dict(data, base_dir=Path(source).parent, source=source)
-
-
 def load_sweep(name_or_path: str) -> Sweep | None:
     """A sweep file (``cases/sweeps/<name>.toml`` or a path to a TOML with a ``[vary]``
     table): ``case``, ``description``, ``methods``, ``unset``, ``[vary]``, ``[set]``.
@@ -196,71 +177,6 @@ def load_sweep(name_or_path: str) -> Sweep | None:
     vary = {k: parse_values(v) for k, v in _flatten(data["vary"]).items()}
     return Sweep(case=str(case), vary=vary, set=_flatten(data.get("set", {})), unset=list(data.get("unset", [])),
                  methods=list(data.get("methods", ["mps"])), description=str(data.get("description", "")))
-
-
-# --------------------------------------------------------------------------- one task (runs on a worker)
-def run_point(task: dict) -> dict:
-    """Run one method at one point; picklable in and out, so any executor can run it.
-
-    ``task``: ``case_text``, ``case_name``, ``source``, ``unset``, ``overrides``,
-    ``method``, ``out`` (the run directory), ``resume``, ``fingerprint``, optional
-    ``options`` (passed to the method), ``parent_pid`` (exit if that process dies),
-    ``transfer`` (run in a scratch directory and return its files) and
-    ``seed_files`` (files to place there first, e.g. a checkpoint to resume from).
-    Never raises for a failing run: the error is returned and written to
-    ``sweep-error.json``.
-    """
-    _pin_threads()
-    if task.get("parent_pid"):
-        _watch_parent(task["parent_pid"])
-    transfer = bool(task.get("transfer"))
-    out = Path(tempfile.mkdtemp(prefix="sweep-point-")) if transfer else Path(task["out"])
-    for rel, data in (task.get("seed_files") or {}).items():
-        atomic_write_bytes(out / rel, data)
-    started = time.perf_counter()
-    try:
-        from slosh.cli import load_method  # noqa: PLC0415  (imports the method's package only here)
-        case = build_case(task["case_text"], task["case_name"], task["source"], task["unset"], task["overrides"])
-        manifest = load_method(task["method"])(case, out, resume=task["resume"], progress=None,
-                                               **(task.get("options") or {}))
-        status, error = manifest.get("status", "complete"), manifest.get("error")
-        (out / ERROR_FILE).unlink(missing_ok=True)
-    except Exception as exc:  # noqa: BLE001  (a failing point is recorded, the sweep goes on)
-        status, error = "failed", f"{type(exc).__name__}: {exc}"
-        write_json(out / ERROR_FILE, {"status": "failed", "error": error, "method": task["method"],
-                                      "fingerprint": task["fingerprint"], "traceback": traceback.format_exc()})
-    result = {"out": task["out"], "method": task["method"], "status": status, "error": error,
-              "wall_time_s": time.perf_counter() - started, "host": os.uname().nodename}
-    if transfer:
-        result["files"] = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
-        shutil.rmtree(out, ignore_errors=True)
-    return result
-
-
-def _pin_threads() -> None:
-    for var in BLAS_VARS:
-        os.environ[var] = "1"
-    try:
-        from threadpoolctl import threadpool_limits  # noqa: PLC0415
-    except ImportError:
-        return
-    threadpool_limits(limits=1)
-
-
-def _watch_parent(parent_pid: int) -> None:
-    """Exit this worker when the sweep process that started it is gone (killed with
-    SIGKILL, say), so that no orphan keeps writing into the sweep directory."""
-    if getattr(_watch_parent, "started", False):
-        return
-    _watch_parent.started = True
-
-    def watch():
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(3)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, daemon=True, name="sweep-parent-watch").start()
 
 
 # --------------------------------------------------------------------------- planning and state
@@ -329,55 +245,6 @@ def _task(sweep: Sweep, job: Job, transfer: bool, options: dict) -> dict:
             "options": options.get(job.method, {}), "transfer": transfer, "seed_files": seed}
 
 
-# --------------------------------------------------------------------------- executors
-def _run_local(tasks: list[dict], workers: int, on_result: Callable[[dict, dict], None]) -> None:
-    import concurrent.futures as cf  # noqa: PLC0415
-    import multiprocessing  # noqa: PLC0415
-    from concurrent.futures.process import BrokenProcessPool  # noqa: PLC0415
-    for var in BLAS_VARS:  # inherited by the spawned workers before they import NumPy
-        os.environ[var] = "1"
-    for task in tasks:
-        task["parent_pid"] = os.getpid()
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-    futures = {pool.submit(run_point, task): task for task in tasks}
-    try:
-        for future in cf.as_completed(futures):
-            try:
-                result = future.result()
-            except BrokenProcessPool as exc:
-                result = {"status": "interrupted", "error": f"worker process died: {exc}", "persist": False}
-            except Exception as exc:  # noqa: BLE001
-                result = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-            on_result(futures[future], result)
-    except BaseException:
-        for process in list(getattr(pool, "_processes", {}).values()):  # stop running points now
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
-
-
-def _run_dask(tasks: list[dict], address: str, on_result: Callable[[dict, dict], None]) -> None:
-    import distributed  # noqa: PLC0415
-    if address.startswith("dask://"):
-        address = "tcp://" + address[len("dask://"):]
-    with distributed.Client(address, timeout="60s") as client:
-        futures = {}
-        for task in tasks:
-            key = f"sweep-point-{hashlib.sha1(task['out'].encode()).hexdigest()[:12]}-{time.time_ns()}"
-            futures[client.submit(run_point, task, key=key, pure=False)] = task
-        try:
-            for future in distributed.as_completed(list(futures)):
-                try:
-                    result = future.result()
-                except Exception as exc:  # noqa: BLE001  (a lost worker, a task that could not run)
-                    result = {"status": "interrupted", "error": f"{type(exc).__name__}: {exc}", "persist": False}
-                on_result(futures[future], result)
-        except BaseException:
-            client.cancel(list(futures))
-            raise
-
-
 def run_sweep(sweep: Sweep, out: str | Path, executor: str = "local", workers: int | None = None,
               retry_failed: bool = False, transfer: bool = False, options: dict | None = None,
               report: Callable[[str], None] | None = None, summarise: bool = True) -> list[Job]:
@@ -394,6 +261,9 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: str = "local", workers: i
     for job in jobs:
         if job not in todo:
             report(f"skip   {job.name} [{job.method}]: {job.state}" + (f" ({job.error})" if job.error else ""))
+    for job in todo:
+        if job.state in ("stale", "failed") and job.out.exists():
+            shutil.rmtree(job.out)  # start again from nothing: no frames of another case left behind
     by_out = {str(j.out.resolve()): j for j in todo}
     tasks = [_task(sweep, job, transfer, options or {}) for job in todo]
     for job in todo:
@@ -417,9 +287,9 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: str = "local", workers: i
 
     if tasks:
         if executor == "local":
-            _run_local(tasks, workers or _cores(), on_result)
+            run_local(tasks, workers or _cores(), on_result)
         elif executor.startswith(("dask://", "tcp://")):
-            _run_dask(tasks, executor, on_result)
+            run_dask(tasks, executor, on_result)
         else:
             raise CaseError("--executor", executor, "allowed: local, dask://HOST:PORT")
     if summarise:
@@ -490,8 +360,13 @@ def main(args) -> int:
         raise CaseError("--methods", ",".join(unknown), f"allowed: {', '.join(sorted(METHODS))}")
     out = Path(args.out or os.path.join("runs", f"sweep-{sweep.name}"))
     options = {"vof": {"n_processes": args.np}} if args.np else {}
-    jobs = run_sweep(sweep, out, executor=args.executor, workers=args.workers, retry_failed=args.retry_failed,
-                     transfer=args.transfer, options=options, report=lambda line: print(line, flush=True))
+    try:
+        jobs = run_sweep(sweep, out, executor=args.executor, workers=args.workers, retry_failed=args.retry_failed,
+                         transfer=args.transfer, options=options, report=lambda line: print(line, flush=True))
+    except KeyboardInterrupt:
+        print(f"sweep interrupted; finished points are kept: run the same command again to go on ({out})",
+              file=sys.stderr)
+        return 130
     states = [j.state for j in jobs]
     counts = ", ".join(f"{states.count(s)} {s}" for s in sorted(set(states)))
     print(f"sweep of {sweep.case_name}: {len(jobs)} runs ({counts}); {out / 'summary.csv'}, {out / 'sweep.html'}")

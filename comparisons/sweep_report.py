@@ -18,7 +18,8 @@ excitation cycles (:func:`comparisons.metrics.impact_peaks`):
 
 For each gauge, ``<gauge>_period_s``: the dominant period of the liquid column
 height (:func:`comparisons.metrics.dominant_period`, spectrum estimate, after the
-first two excitation periods when the record is long enough).  Also the
+first two excitation periods when the record is long enough; empty for records
+shorter than two excitation periods, whose spectrum cannot resolve it).  Also the
 excitation period, the run's wall time and status (and error).
 """
 from __future__ import annotations
@@ -39,6 +40,7 @@ from slosh.results import load_run
 
 IMPACT_FRACTION = 0.1  # of rho g h above the still-tank pressure at the probe
 SKIP_PERIODS = 1.0  # excitation periods left out of the representative peaks
+MIN_PERIODS_FOR_PERIOD = 2.0  # a gauge period needs a record of at least this many excitation periods
 SUMMARY = "summary.csv"
 HTML = "sweep.html"
 
@@ -80,7 +82,7 @@ def run_metrics(path: str | Path) -> dict:
                                  rho * g * depth))
     for name, eta in run.gauges.items():
         value = math.nan
-        if len(run.gauge_t) > 3:
+        if len(run.gauge_t) > 3 and np.ptp(run.gauge_t) >= MIN_PERIODS_FOR_PERIOD * period:
             value = dominant_period(run.gauge_t, eta, excitation_period=period)["period_spectrum_s"]
         out[f"{name}_period_s"] = value
     return out

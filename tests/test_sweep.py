@@ -19,7 +19,8 @@ import pytest
 
 from comparisons import sweep as sw
 from comparisons.sweep_report import IMPACT_FRACTION, probe_metrics
-from slosh.case import first_natural_period
+from slosh.case import first_natural_period, load_case
+from slosh.cli import load_method
 from slosh.errors import CaseError
 
 TINY = {"mps.spacing": 0.01, "run.duration": 0.05, "run.frame_interval": 0.05}
@@ -161,7 +162,8 @@ def test_resume_after_a_real_kill(tmp_path):
 # --------------------------------------------------------------------------- failures
 def test_failures_are_recorded_skipped_and_retried(tmp_path):
     """mps.dt = 0.05 s moves particles 2.5 spacings in one step: the divergence guard
-    stops the run at step 1.  A method that does not exist fails before any manifest."""
+    stops the run at step 1.  A method that does not exist fails before any manifest.
+    The good point's run directory is the one `slosh run` writes for the same case."""
     out = tmp_path / "sweep"
     sweep = sw.Sweep(case="hydrostatic", vary={"mps.dt": [0.0, 0.05]}, set=dict(TINY), methods=["mps", "nosuch"])
     jobs = {(j.values["mps.dt"], j.method): j for j in sw.run_sweep(sweep, out, workers=2)}
@@ -173,6 +175,12 @@ def test_failures_are_recorded_skipped_and_retried(tmp_path):
     assert rows["0.05", "mps"]["status"] == "failed" and "left the tank" in rows["0.05", "mps"]["error"]
     assert rows["0.0", "mps"]["status"] == "complete" and rows["0.0", "mps"]["bottom_impact"] == "false"
     assert (out / "sweep.html").read_text().count("data:image/png;base64,") >= 2
+
+    same = load_case("hydrostatic", [f"{k}={v}" for k, v in {**TINY, "mps.dt": 0.0}.items()])
+    alone = load_method("mps")(same, tmp_path / "alone")  # what `slosh run` does
+    point = jobs[0.0, "mps"].out
+    assert json.loads((point / "run.json").read_text())["case"] == alone["case"]
+    assert (point / "probes.csv").read_bytes() == (tmp_path / "alone" / "probes.csv").read_bytes()
 
     failed = jobs[0.05, "mps"].out / "run.json"
     before = failed.stat().st_mtime_ns
