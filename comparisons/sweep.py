@@ -247,17 +247,22 @@ def _task(sweep: Sweep, job: Job, transfer: bool, options: dict) -> dict:
 
 def run_sweep(sweep: Sweep, out: str | Path, executor: str = "local", workers: int | None = None,
               retry_failed: bool = False, transfer: bool = False, options: dict | None = None,
-              report: Callable[[str], None] | None = None, summarise: bool = True) -> list[Job]:
+              report: Callable[[str], None] | None = None, summarise: bool = True,
+              execute: bool = True) -> list[Job]:
     """Plan, run what is not finished, and write ``summary.csv`` and ``sweep.html``.
 
     Returns the jobs with their final state.  ``report`` receives one line per event
-    (the CLI prints them).
+    (the CLI prints them).  ``execute=False`` runs nothing: it summarises what the
+    directory holds (e.g. while another process runs the sweep).
     """
     out = Path(out)
     report = report or (lambda line: log.info("%s", line))
     jobs = plan(sweep, out)
-    write_json(out / SPEC_FILE, sweep.to_dict())
+    if execute:
+        write_json(out / SPEC_FILE, sweep.to_dict())
     todo = [j for j in jobs if j.state in ("new", "interrupted", "stale") or (j.state == "failed" and retry_failed)]
+    if not execute:
+        todo = []
     for job in jobs:
         if job not in todo:
             report(f"skip   {job.name} [{job.method}]: {job.state}" + (f" ({job.error})" if job.error else ""))
@@ -321,6 +326,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--transfer", action="store_true",
                         help="dask: workers return result files instead of writing to a shared file system")
     parser.add_argument("--np", type=int, default=None, help="processes per VOF point")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="run nothing: write summary.csv and sweep.html of what DIR holds")
 
 
 def build_sweep(args) -> Sweep:
@@ -362,14 +369,15 @@ def main(args) -> int:
     options = {"vof": {"n_processes": args.np}} if args.np else {}
     try:
         jobs = run_sweep(sweep, out, executor=args.executor, workers=args.workers, retry_failed=args.retry_failed,
-                         transfer=args.transfer, options=options, report=lambda line: print(line, flush=True))
+                         transfer=args.transfer, options=options, report=lambda line: print(line, flush=True),
+                         execute=not args.summary_only)
     except KeyboardInterrupt:
         print(f"sweep interrupted; finished points are kept: run the same command again to go on ({out})",
               file=sys.stderr)
         return 130
     states = [j.state for j in jobs]
     counts = ", ".join(f"{states.count(s)} {s}" for s in sorted(set(states)))
-    print(f"sweep of {sweep.case_name}: {len(jobs)} runs ({counts}); {out / 'summary.csv'}, {out / 'sweep.html'}")
+    print(f"sweep {sweep.name} of {sweep.case_name}: {len(jobs)} runs ({counts}); {out / 'summary.csv'}, {out / 'sweep.html'}")
     return 0 if all(s == "complete" for s in states) else 1
 
 

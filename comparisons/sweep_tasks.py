@@ -138,12 +138,13 @@ def run_local(tasks: list[dict], workers: int, on_result: Callable[[dict, dict],
 
 def run_dask(tasks: list[dict], address: str, on_result: Callable[[dict, dict], None]) -> None:
     import distributed  # noqa: PLC0415
+    given = address
     if address.startswith("dask://"):
         address = "tcp://" + address[len("dask://"):]
     try:
         client = distributed.Client(address, timeout="60s")
     except (OSError, TimeoutError) as exc:
-        raise CaseError("--executor", address, f"no Dask scheduler answered there ({exc})") from exc
+        raise CaseError("--executor", given, f"no Dask scheduler answered there ({exc})") from exc
     with client:
         futures = {}
         for task in tasks:
