@@ -176,8 +176,9 @@ def run_bench(method: str, case: str, resolutions, steps: int, duration: float, 
 
 # ------------------------------------------------------------------ CLI
 def add_arguments(parser) -> None:
-    parser.add_argument("target", nargs="*", metavar="[mps|vof|all] [CASE]",
-                        help=f"method (default mps) and case (default {DEFAULT_CASE})")
+    parser.add_argument("target", nargs="*", metavar="[mps|vof|all|variants] [CASE]",
+                        help=f"method (default mps) and case (default {DEFAULT_CASE}); 'variants': the MPS "
+                             "variant-against-physics-check matrix")
     parser.add_argument("--resolutions", type=lambda s: [float(v) for v in s.split(",")], default=None,
                         help="comma-separated spacings / cell sizes in m (default: 0.01,0.005 for MPS)")
     parser.add_argument("--steps", type=int, default=50, help="timed MPS steps per resolution")
@@ -192,8 +193,9 @@ def add_arguments(parser) -> None:
 
 def _method_and_case(target: list[str]) -> tuple[str, str]:
     from slosh.errors import CaseError  # noqa: PLC0415
-    method = target[0] if target and target[0] in ("mps", "vof", "all") else "mps"
-    rest = target[1:] if target and target[0] in ("mps", "vof", "all") else target
+    methods = ("mps", "vof", "all", "variants")
+    method = target[0] if target and target[0] in methods else "mps"
+    rest = target[1:] if target and target[0] in methods else target
     if len(rest) > 1:
         raise CaseError("bench", " ".join(target), "expected [mps|vof|all] [CASE]")
     return method, rest[0] if rest else DEFAULT_CASE
@@ -201,6 +203,13 @@ def _method_and_case(target: list[str]) -> tuple[str, str]:
 
 def main(args) -> int:
     args.method, args.case = _method_and_case(args.target)
+    if args.method == "variants":
+        from comparisons.variants_matrix import markdown, run_matrix  # noqa: PLC0415
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        rows = run_matrix(out, args.duration if args.duration != 0.2 else 1.0)
+        print(markdown(rows, args.duration if args.duration != 0.2 else 1.0))
+        return 0
     if args.vs_error:
         from comparisons.speed_error import vs_error  # noqa: PLC0415
         case = args.case

@@ -172,7 +172,11 @@ class MpsSolver:
         n_star = ops.number_density(small, self.size, self.walls.rigid_n)
         asym = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else np.zeros((self.size, self.dim))
         active = slice(0, self.n_active)
-        surface_active = self.detect_surface(n_star[active], asym[active], self.kind[active] == WALL, self.cfg, self.ref)
+        fluid_pairs = small.j < self.n_fluid
+        n_fluid = ops.scatter(small.i[fluid_pairs], small.w_small[fluid_pairs], self.size) + \
+            ops.scatter(small.j[fluid_pairs], small.w_small[fluid_pairs], self.size)
+        surface_active = self.detect_surface(n_star[active], n_fluid[active], asym[active],
+                                             self.kind[active] == WALL, self.cfg, self.ref)
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
         div = ops.divergence(small, self.velocity, self.ref.n0, self.size) if self.need_div else None

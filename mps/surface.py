@@ -2,39 +2,45 @@
 
 Each detector returns a boolean mask over fluid and wall particles.  Common to
 all: wall particles are judged by number density alone (their kernel is always
-one-sided, so the asymmetry test does not apply to them), and any particle with
-``n* < 0.5 n0`` (an isolated splash) is a surface particle, so that the pressure
-matrix is never singular.
+one-sided, so the asymmetry test does not apply to them), and a fluid particle is
+an isolated splash, hence a surface particle, when ``n* < 0.5 n0`` or when its
+number density counting fluid neighbours only is below ``0.3 n0``: a droplet of a
+few particles pressed against a wall gains number density from the wall particles
+and would otherwise get a large pressure and be shot off the wall.  (A fluid
+particle in a right-angled corner of the bulk keeps about ``0.43 n0`` of fluid
+neighbours, so 0.3 leaves corners alone.)  This keeps the pressure matrix
+non-singular.
 """
 from __future__ import annotations
 
 import numpy as np
 
 ISOLATED_RATIO = 0.5
+ISOLATED_FLUID_RATIO = 0.3
 
 
-def _common(n, is_wall, params, ref):
-    isolated = n < ISOLATED_RATIO * ref.n0
+def _common(n, n_fluid, is_wall, params, ref):
+    isolated = (n < ISOLATED_RATIO * ref.n0) | (~is_wall & (n_fluid < ISOLATED_FLUID_RATIO * ref.n0))
     wall_surface = is_wall & (n < params.beta * ref.n0)
     return isolated | wall_surface
 
 
-def number_density(n, asym, is_wall, params, ref) -> np.ndarray:
+def number_density(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
     """Surface if ``n*_i < beta n0`` (2-17); ``beta`` default 0.97."""
-    return (n < params.beta * ref.n0) | _common(n, is_wall, params, ref)
+    return (n < params.beta * ref.n0) | _common(n, n_fluid, is_wall, params, ref)
 
 
-def asymmetry(n, asym, is_wall, params, ref) -> np.ndarray:
+def asymmetry(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
     """Surface if ``|F_i| > alpha``, ``alpha = alpha_ratio |F0|`` (2-18, 2-19)."""
     fluid_surface = ~is_wall & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
-    return fluid_surface | _common(n, is_wall, params, ref)
+    return fluid_surface | _common(n, n_fluid, is_wall, params, ref)
 
 
-def combined(n, asym, is_wall, params, ref) -> np.ndarray:
+def combined(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
     """Surface if ``n* < beta_low n0``; else if ``n* < beta n0`` and ``|F| > alpha``."""
     low = n < params.beta_low * ref.n0
     mid = (n < params.beta * ref.n0) & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
-    return ((low | mid) & ~is_wall) | _common(n, is_wall, params, ref)
+    return ((low | mid) & ~is_wall) | _common(n, n_fluid, is_wall, params, ref)
 
 
 FREE_SURFACE = {

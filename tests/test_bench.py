@@ -28,3 +28,15 @@ def test_bench_vs_error_writes_plot_and_table(tmp_path):
     assert all(r["error_name"].startswith("|bottom pressure") for r in result["rows"])
     assert any(r["pareto"] for r in result["rows"])
     assert (tmp_path / "speed_vs_error.png").stat().st_size > 1000
+
+
+def test_variant_matrix_runs_and_reports_failures(tmp_path, monkeypatch):
+    from comparisons import variants_matrix as vm
+    monkeypatch.setattr(vm, "variant_list", lambda: [("defaults", ""), ("weight", "x")])
+    # a variant that cannot even load must be reported as failing, not crash the benchmark
+    monkeypatch.setattr(vm, "_front", lambda overrides, queue: queue.put({"front": 0.05}))
+    rows = vm.run_matrix(tmp_path, still_duration=0.02)
+    assert rows[0]["still"]["pressure"] >= 0 and rows[0]["dambreak"]["front"] == 0.05
+    assert "error" in rows[1]["still"]
+    text = (tmp_path / "variants.md").read_text()
+    assert "5.0 % pass" in text and "fails: CaseError" in text
