@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from comparisons.openfoam.checks import wall_motion_error
+from comparisons.openfoam.mesh import plan_mesh
 from comparisons.openfoam.runner import run_case
 from slosh.case import CASES_DIR, case_from_dict, load_case
 from slosh.cli import main
@@ -87,13 +88,15 @@ def test_coarse_surge_and_roll_run_end_to_end(name, tmp_path):
 
 
 def test_spheric_roof_model_scale_runs_without_time_step_collapse(tmp_path):
-    # the real 5 mm resolution of the case, impulsive start: on a millimetre-thick 2D
-    # mesh this collapsed the time step within 0.1 s; on the 1 m thick mesh dt stays at
-    # its maximum (Courant number about 0.2)
-    case = load_case("spheric10-roof", ["run.duration=1.0"])
+    # the 0.9 m SPHERIC tank rolled from rest (impulsive start): with a millimetre-thick
+    # 2D mesh this collapsed the time step within 0.1 s whatever the in-plane resolution
+    # (issue 4); with the 1 m thick mesh dt stays at its maximum (Courant number ~0.2).
+    # 6 mm cells (12,600, about 1 min on two free cores) instead of the case's 5 mm
+    # (18,180, 75-115 s) keep the test under 3 minutes on a busy machine.
+    case = load_case("spheric10-roof", ["run.duration=1.0", "vof.cell_size=0.006"])
     manifest = run_case(case, tmp_path)
     run = check_files(tmp_path, case, 1.0)
-    assert manifest["cells"] == 18180
+    assert manifest["cells"] == plan_mesh(case).n_cells > 12000
     # no collapse: after the start-up ramp of dt (first 20 steps) every step is at least
     # a fifth of max_dt, and the step count is within 10 % of duration / max_dt
     from comparisons.openfoam.logs import parse_log
