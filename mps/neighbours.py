@@ -26,6 +26,10 @@ class Pairs:
     w_small: np.ndarray  # (M,) weight at the number-density / gradient radius
     w_lap: np.ndarray    # (M,) weight at the Laplacian radius
 
+    def laplacian_only(self) -> "Pairs":
+        """A light copy holding what the viscosity Laplacian of the next step needs."""
+        return Pairs(self.i, self.j, None, None, None, None, self.w_lap)
+
 
 def small_subset(pairs: Pairs) -> Pairs:
     """The pairs within the small radius (``w_small > 0``): number density, gradient,
@@ -66,8 +70,9 @@ class NeighbourList:
         pairs = pairs[keep]
         # sort by i for memory locality of the scatters
         order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-        self.i = np.ascontiguousarray(pairs[order, 0]).astype(np.int64)
-        self.j = np.ascontiguousarray(pairs[order, 1]).astype(np.int64)
+        # int32 indices halve the memory of the largest arrays (3D: ~170 pairs per particle)
+        self.i = np.ascontiguousarray(pairs[order, 0]).astype(np.int32)
+        self.j = np.ascontiguousarray(pairs[order, 1]).astype(np.int32)
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
         return True

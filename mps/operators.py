@@ -32,13 +32,14 @@ def divergence(pairs, velocity: np.ndarray, n0: float, size: int) -> np.ndarray:
     return dim / n0 * (scatter(pairs.i, term, size) + scatter(pairs.j, term, size))
 
 
-def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: int, mask=None) -> np.ndarray:
+def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: int, mask=None,
+              dim: int | None = None) -> np.ndarray:
     """``<lap f>_i = 2D/(lambda n0) sum (f_j - f_i) w_ij`` (2-15), antisymmetric pair term.
     ``mask`` (per pair) leaves pairs out (e.g. dummy particles)."""
     w = pairs.w_lap if mask is None else pairs.w_lap * mask
     df = field[pairs.j] - field[pairs.i]
     term = df * (w if df.ndim == 1 else w[:, None])
-    dim = pairs.dx.shape[1]
+    dim = pairs.dx.shape[1] if dim is None else dim
     return 2 * dim / (lam * n0_laplacian) * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
 
 

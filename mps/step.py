@@ -220,7 +220,7 @@ class MpsSolver:
             pairs, _ = self._pairs(self.t)
         t0 = time.perf_counter()
         lap_mask = self.kind[pairs.j] != DUMMY
-        lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size, lap_mask)
+        lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size, lap_mask, self.dim)
         self.velocity[:nf] += dt * (self.nu * lap_u[:nf] + self.gravity)
         self.position[:nf] += dt * self.velocity[:nf]
         self.timings["operators"] += time.perf_counter() - t0
@@ -249,7 +249,7 @@ class MpsSolver:
         self.pressure, self.surface = pressure, surface
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
-        self._last_pairs = pairs
+        self._last_pairs = pairs.laplacian_only()
         self._check(t_new)
         return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
 
