@@ -116,19 +116,22 @@ def _smoothed_max(t, p) -> float:
 
 # --------------------------------------------------------------------------- the table
 def summary_rows(sweep, jobs) -> list[dict]:
-    """One row per job: varied values, method, status, error, wall time, metrics."""
+    """One row per job: varied values, method, status, error, wall time, metrics (not
+    for failed runs, whose last samples are the divergence itself; partial metrics
+    for interrupted ones)."""
     rows = []
     for job in jobs:
         row = {key: job.values[key] for key in sweep.vary}
         row.update({"method": job.method, "status": job.state, "error": job.error or "", "wall_time_s": math.nan})
         manifest_path = job.out / "run.json"
-        if manifest_path.exists() and job.state in ("complete", "failed", "interrupted", "stopped"):
+        if manifest_path.exists() and job.state in ("complete", "interrupted", "stopped"):
             try:
                 metrics = run_metrics(job.out)
             except (ValueError, KeyError, OSError) as exc:
                 row["error"] = row["error"] or f"summary: {exc}"
             else:
                 row.update(metrics)
+        if manifest_path.exists():  # a failed run's wall time, but no metrics: its last samples are the blow-up
             row["wall_time_s"] = load_run(job.out).manifest.get("wall_time_s", math.nan)
         rows.append(row)
     return rows
