@@ -49,8 +49,10 @@ def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
 class NeighbourList:
     """Verlet list over all particles with fluid first (indices ``< n_fluid``)."""
 
-    def __init__(self, n_fluid: int, radius: float, skin: float):
+    def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray):
         self.n_fluid, self.radius, self.skin = n_fluid, radius, skin
+        # walls never move in the tank frame: their tree is built once
+        self.rigid_tree = cKDTree(rigid_tank) if len(rigid_tank) else None
         self.i = self.j = None
         self.reference = None
         self.builds = 0
@@ -58,16 +60,20 @@ class NeighbourList:
     def invalidate(self) -> None:
         self.reference = None
 
-    def update(self, positions: np.ndarray, fluid_tank_frame: np.ndarray) -> bool:
+    def update(self, fluid_tank_frame: np.ndarray) -> bool:
         """Rebuild when needed; ``fluid_tank_frame`` are the fluid positions in the tank
-        frame (displacements relative to the walls).  Returns True if rebuilt."""
+        frame (distances are the same in every rigidly moving frame, and the walls are
+        fixed in this one).  Returns True if rebuilt."""
         if self.reference is not None:
             moved = np.einsum("nd,nd->n", fluid_tank_frame - self.reference, fluid_tank_frame - self.reference)
             if moved.max(initial=0.0) < (0.5 * self.skin) ** 2:
                 return False
-        pairs = cKDTree(positions).query_pairs(self.radius + self.skin, output_type="ndarray")
-        keep = pairs[:, 0] < self.n_fluid   # i < j, so this drops rigid-rigid pairs only
-        pairs = pairs[keep]
+        reach = self.radius + self.skin
+        fluid_tree = cKDTree(fluid_tank_frame)
+        pairs = fluid_tree.query_pairs(reach, output_type="ndarray")
+        if self.rigid_tree is not None:
+            cross = fluid_tree.sparse_distance_matrix(self.rigid_tree, reach, output_type="ndarray")
+            pairs = np.concatenate([pairs, np.column_stack([cross["i"], cross["j"] + self.n_fluid])])
         # sort by i for memory locality of the scatters
         order = np.lexsort((pairs[:, 1], pairs[:, 0]))
         # int32 indices halve the memory of the largest arrays (3D: ~170 pairs per particle)

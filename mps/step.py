@@ -81,7 +81,7 @@ class MpsSolver:
         # the roof plus the wall speed; 20 times that is divergence, not an impact
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))
         self.solver_rebuilds = 0
-        self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0)
+        self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0, self.rigid_tank)
         self.timings = defaultdict(float)
         self.iterations_total = 0
         self.reset(0.0)
@@ -141,7 +141,7 @@ class MpsSolver:
 
     def _pairs(self, t: float) -> tuple[Pairs, bool]:
         t0 = time.perf_counter()
-        rebuilt = self.neighbours.update(self.position, self.fluid_tank_frame(t))
+        rebuilt = self.neighbours.update(self.fluid_tank_frame(t))
         pairs = make_pairs(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s, self.re_l)
         self.timings["neighbours"] += time.perf_counter() - t0
         return pairs, rebuilt
