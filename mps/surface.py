@@ -8,9 +8,10 @@ number density counting fluid neighbours only is below ``0.3 n0``: a droplet of 
 few particles pressed against a wall gains number density from the wall particles
 and would otherwise get a large pressure and be shot off the wall.  (A fluid
 particle in a right-angled corner of the bulk keeps about ``0.43 n0`` of fluid
-neighbours, so 0.3 leaves corners alone.)  Likewise a wall particle touched by a
-splash only (fluid number density below ``0.2 n0``) stays dry.  This keeps the
-pressure matrix non-singular.
+neighbours, so 0.3 leaves corners alone.)  This keeps the pressure matrix
+non-singular.  (The same test cannot tell a wall particle touched by one splash
+particle, 0.16 n0 of fluid, from one in a corner of the bulk, 0.08 n0: walls are
+judged by their total number density only.)
 """
 from __future__ import annotations
 
@@ -18,14 +19,11 @@ import numpy as np
 
 ISOLATED_RATIO = 0.5
 ISOLATED_FLUID_RATIO = 0.3
-DRY_WALL_FLUID_RATIO = 0.2
 
 
 def _common(n, n_fluid, is_wall, params, ref):
     isolated = (n < ISOLATED_RATIO * ref.n0) | (~is_wall & (n_fluid < ISOLATED_FLUID_RATIO * ref.n0))
-    # a wall particle is wet only with enough fluid around it: a wall particle next to the
-    # bulk keeps about 0.33 n0 of fluid neighbours; one splash particle gives it 0.16 n0
-    wall_surface = is_wall & ((n < params.beta * ref.n0) | (n_fluid < DRY_WALL_FLUID_RATIO * ref.n0))
+    wall_surface = is_wall & (n < params.beta * ref.n0)
     return isolated | wall_surface
 
 
