@@ -204,11 +204,11 @@ def _method_and_case(target: list[str]) -> tuple[str, str]:
 def main(args) -> int:
     args.method, args.case = _method_and_case(args.target)
     if args.method == "variants":
-        from comparisons.variants_matrix import markdown, run_matrix  # noqa: PLC0415
+        from comparisons import variants_matrix  # noqa: PLC0415
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        rows = run_matrix(out, args.duration if args.duration != 0.2 else 1.0)
-        print(markdown(rows, args.duration if args.duration != 0.2 else 1.0))
+        rows = variants_matrix.run_matrix(out, args.duration if args.duration != 0.2 else 1.0)
+        print(variants_matrix.markdown(rows, args.duration if args.duration != 0.2 else 1.0))
         return 0
     if args.vs_error:
         from comparisons.speed_error import vs_error  # noqa: PLC0415
