@@ -65,6 +65,20 @@ def assemble(pi, pj, w, unknown, diag_extra, coefficient, n_candidates):
     return sp.csr_matrix((v, (r, c)), shape=(n, n))
 
 
+def unanchored(matrix, unknown: np.ndarray) -> np.ndarray:
+    """Unknowns in connected components of the matrix graph that touch no Dirichlet
+    (surface) particle: their block is singular.  A row touches one when its
+    diagonal exceeds the sum of its off-diagonal magnitudes (row sum > 0)."""
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+    n_comp, labels = connected_components(matrix, directed=False)
+    diag = matrix.diagonal()
+    rowsum = matrix @ np.ones(matrix.shape[0])
+    anchored_rows = ~unknown | (rowsum > 1e-9 * np.abs(diag))
+    anchored = np.zeros(n_comp, dtype=bool)
+    anchored[labels[anchored_rows]] = True
+    return unknown & ~anchored[labels]
+
+
 # ------------------------------------------------------------------ solvers
 @dataclass
 class SolveInfo:

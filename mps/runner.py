@@ -154,6 +154,7 @@ class MpsRun:
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
                        "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {SKIN} l0",
                        "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
+                       "pocket_particles_set_to_zero": s.pocket_particles,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
             "steps": s.step_count, "simulated_time_s": s.t,
             "dt": {"min": rec.dt["min"] if s.step_count else None, "max": rec.dt["max"],

@@ -28,7 +28,7 @@ from . import operators as ops
 from .lattice import reference_values
 from .neighbours import NeighbourList, Pairs, make_pairs, small_subset
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
-from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble, solve
+from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble, solve, unanchored
 from .surface import NEEDS_ASYMMETRY
 from .variants import REGISTRIES
 
@@ -81,6 +81,7 @@ class MpsSolver:
         # the roof plus the wall speed; 20 times that is divergence, not an impact
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))
         self.solver_rebuilds = 0
+        self.pocket_particles = 0
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0, self.rigid_tank)
         self.timings = defaultdict(float)
         self.iterations_total = 0
@@ -188,6 +189,15 @@ class MpsSolver:
         diag_extra = self.rho * self.cfg.compressibility / dt**2
         n = self.walls.n_candidates
         matrix = assemble(pi, pj, w, unknown, diag_extra, coefficient, n)
+        pockets = unanchored(matrix, unknown[:n])
+        if pockets.any():
+            # a pocket of unknowns with no free-surface neighbour makes the system singular
+            # (only pressure differences are defined there): it is treated as splash, P = 0
+            unknown = unknown.copy()
+            unknown[:n] &= ~pockets
+            surface[:n] |= pockets
+            self.pocket_particles += int(pockets.sum())
+            matrix = assemble(pi, pj, w, unknown, diag_extra, coefficient, n)
         b = np.where(unknown[:n], -rhs[:n], 0.0)
         x0 = np.where(unknown[:n], self.pressure[:n], 0.0)
         t2 = time.perf_counter()
