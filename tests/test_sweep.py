@@ -8,6 +8,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -23,6 +24,7 @@ from slosh.case import first_natural_period, load_case
 from slosh.cli import load_method
 from slosh.errors import CaseError
 
+DIVERGED = re.compile(r"left the tank|diverges")  # the MPS divergence guards' messages
 TINY = {"mps.spacing": 0.01, "run.duration": 0.05, "run.frame_interval": 0.05}
 
 
@@ -168,11 +170,11 @@ def test_failures_are_recorded_skipped_and_retried(tmp_path):
     sweep = sw.Sweep(case="hydrostatic", vary={"mps.dt": [0.0, 0.05]}, set=dict(TINY), methods=["mps", "nosuch"])
     jobs = {(j.values["mps.dt"], j.method): j for j in sw.run_sweep(sweep, out, workers=2)}
     assert jobs[0.0, "mps"].state == "complete"
-    assert jobs[0.05, "mps"].state == "failed" and "left the tank" in jobs[0.05, "mps"].error
+    assert jobs[0.05, "mps"].state == "failed" and DIVERGED.search(jobs[0.05, "mps"].error)
     assert jobs[0.0, "nosuch"].state == "failed" and "nosuch" in jobs[0.0, "nosuch"].error
     assert json.loads((jobs[0.0, "nosuch"].out / sw.ERROR_FILE).read_text())["status"] == "failed"
     rows = {(r["mps.dt"], r["method"]): r for r in csv.DictReader((out / "summary.csv").open())}
-    assert rows["0.05", "mps"]["status"] == "failed" and "left the tank" in rows["0.05", "mps"]["error"]
+    assert rows["0.05", "mps"]["status"] == "failed" and DIVERGED.search(rows["0.05", "mps"]["error"])
     assert rows["0.0", "mps"]["status"] == "complete" and rows["0.0", "mps"]["bottom_impact"] == "false"
     assert (out / "sweep.html").read_text().count("data:image/png;base64,") >= 2
 
@@ -186,7 +188,7 @@ def test_failures_are_recorded_skipped_and_retried(tmp_path):
     before = failed.stat().st_mtime_ns
     lines = []
     again = {(j.values["mps.dt"], j.method): j for j in sw.run_sweep(sweep, out, workers=2, report=lines.append)}
-    assert again[0.05, "mps"].state == "failed" and "left the tank" in again[0.05, "mps"].error
+    assert again[0.05, "mps"].state == "failed" and DIVERGED.search(again[0.05, "mps"].error)
     assert failed.stat().st_mtime_ns == before and not any(line.startswith("queue") for line in lines)
     retried = {(j.values["mps.dt"], j.method): j
                for j in sw.run_sweep(sweep, out, workers=2, retry_failed=True, report=lines.append)}
