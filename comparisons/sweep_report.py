@@ -218,7 +218,8 @@ def peak_figure(key: str, others: list[str], probe: str, rows: list[dict]):
     ax.set_xlabel(key)
     ax.set_ylabel(f"{probe} impact pressure (Pa)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     return fig
 
 
