@@ -207,6 +207,8 @@ def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, ca
     if shapes:
         out["profiles"] = _score_profiles(run, shapes, case)
     out["summary"] = _summary(out)
+    if not np.isfinite(out["summary"]["error"]) and any(_is_self(run, r) for r in references):
+        out["summary"]["error_name"] = "the reference"
     return out
 
 

@@ -55,7 +55,8 @@ def quick_overrides(case) -> dict:
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
     spacing = min(2 * case.mps.spacing, smallest / 8)
     period = compare.excitation_period(case.to_dict())
-    duration = min(case.run.duration, 3 * period if period else 3.0)
+    # rounded up to 10 ms: OpenFOAM writes times to its own precision, so round ends are safer
+    duration = min(case.run.duration, math.ceil(100 * 3 * period) / 100 if period else 3.0)
     return {"mps.spacing": float(f"{spacing:.3g}"), "vof.cell_size": float(f"{spacing:.3g}"), "run.duration": duration}
 
 

@@ -155,7 +155,7 @@ def test_quick_settings_and_support_rules():
     assert not verify.support(load_case("thesis-surge-2d"), "linear")[0]  # epsilon = 0.53
     assert not verify.support(load_case("hydrostatic"), "linear")[0]
     quick = verify.quick_overrides(load_case("thesis-roll-2d"))
-    assert quick["mps.spacing"] == 0.01 and quick["run.duration"] == pytest.approx(3 * 1.92146)
+    assert quick["mps.spacing"] == 0.01 and quick["run.duration"] == 5.77  # 3 periods of 1.92146 s, rounded up
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
