@@ -43,10 +43,13 @@ def test_hydrostatic_bottom_pressure(hydrostatic):
 
 def test_hydrostatic_surface_stays_at_depth(hydrostatic):
     case, run = hydrostatic
-    eta = run.gauges["centre"]
-    # the liquid column height at the centre stays within one spacing of the depth
-    # (the gauge counts particles: one particle too many or too few is l0)
-    assert np.abs(eta - case.depth).max() <= case.mps.spacing + 1e-12
+    late = run.gauge_t >= run.gauge_t[-1] - 0.5
+    mean = run.gauges["centre"][late].mean()
+    # the liquid column at the centre, averaged over the last 0.5 s, stays within 0.2 l0 of
+    # the depth: the volume is conserved to a few 0.1 % and the gauge counts particles
+    # (l0 per particle).  Measured 2026-12-14: +0.06 l0 on average; single samples reach
+    # 3 l0 when ejected surface particles pass over the gauge (see the still-tank xfail).
+    assert abs(mean - case.depth) < 0.2 * case.mps.spacing, f"mean column {mean:.5f} m vs depth {case.depth} m"
 
 
 @pytest.mark.xfail(strict=True, reason="measured 2026-12-14: surface particles of the still tank are ejected "

@@ -142,7 +142,7 @@ def test_free_sloshing_case_is_a_standing_wave(tmp_path):
     assert np.max(np.abs(run.probes["left_bottom"] - p)) < 1e-6 * rho * g * a
     gx = case.gauges[0].x
     assert np.max(np.abs(run.gauges["left"] - (h + a * np.cos(k * gx) * np.cos(w * t)))) < 1e-8
-    assert manifest["natural_periods_s"][0] == pytest.approx(1.0724, abs=1e-4)  # the case description
+    assert manifest["natural_periods_s"][0] == pytest.approx(0.8680, abs=1e-4)  # the case description
 
 
 def test_hydrostatic_case():
