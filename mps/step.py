@@ -84,7 +84,6 @@ class MpsSolver:
         self.pocket_particles = 0
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0, self.rigid_tank)
         self.timings = defaultdict(float)
-        self.iterations_total = 0
         self.reset(0.0)
 
     # ------------------------------------------------------------------ set-up
@@ -209,7 +208,6 @@ class MpsSolver:
         self.timings["pressure_solve"] += time.perf_counter() - t2
         self.timings["pressure_setup"] += info.setup_s
         self.solver_rebuilds = self.linear_solver.rebuilds
-        rows = np.flatnonzero(unknown)
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         t3 = time.perf_counter()
@@ -217,7 +215,7 @@ class MpsSolver:
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         self.timings["motion_walls"] += time.perf_counter() - t3
-        return pressure, surface, info, rows.size
+        return pressure, surface, info, int(np.count_nonzero(unknown))
 
     # ------------------------------------------------------------------ the step
     def step(self) -> StepStats:

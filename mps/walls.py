@@ -63,11 +63,9 @@ class ExtrapolatedWalls(_Walls):
     def __init__(self, solver):
         super().__init__(solver)
         s = solver
-        n_wall = s.n_active - s.n_fluid
         parent = np.concatenate([np.arange(s.n_fluid, s.n_active), s.dummy_parent])
         self.parent = parent                         # per rigid particle (global index)
         self.offset_tank = s.rigid_tank - s.layout.positions[parent]   # r - r_parent, tank frame
-        self.n_wall = n_wall
         self.n_candidates = s.n_fluid
 
     def laplacian_system(self, pairs, surface):
