@@ -28,6 +28,7 @@ class ReferenceValues:
     n0_laplacian: float  # number density at the Laplacian radius
     lam: float           # lambda of the Laplacian model, in m^2
     f0: float            # |F| of a particle on a flat free surface (dimensionless)
+    count0: int = 0      # number of neighbours within the small radius
 
 
 def reference_values(weight, dimension: int, spacing: float, re_small: float, re_laplacian: float) -> ReferenceValues:
@@ -44,4 +45,4 @@ def reference_values(weight, dimension: int, spacing: float, re_small: float, re
     # flat free surface: neighbours with y <= 0 only (y is axis 1)
     below = off_s[:, 1] <= 0
     f = dimension / n0 * ((-off_s[below]) / r_s[below, None] * w_s[below, None]).sum(axis=0)
-    return ReferenceValues(n0=n0, n0_laplacian=n0_lap, lam=lam, f0=float(np.linalg.norm(f)))
+    return ReferenceValues(n0=n0, n0_laplacian=n0_lap, lam=lam, f0=float(np.linalg.norm(f)), count0=int(len(r_s)))

@@ -43,7 +43,11 @@ def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
     r2 = np.einsum("md,md->m", dx, dx)
     r = np.sqrt(r2)
     r2 = np.maximum(r2, 1e-12 * re_small**2)
-    return Pairs(i, j, dx, r2, r, weight(r, re_small), weight(r, re_lap))
+    # the small radius holds about a quarter of the pairs: weigh only those
+    near = np.flatnonzero(r < re_small)
+    w_small = np.zeros_like(r)
+    w_small[near] = weight(r[near], re_small)
+    return Pairs(i, j, dx, r2, r, w_small, weight(r, re_lap))
 
 
 class NeighbourList:

@@ -88,15 +88,22 @@ def correction_matrix(pairs, n0: float, size: int) -> np.ndarray:
     """Inverse of ``C_i = D/n0 sum w_ij r_ij (x) r_ij / |r_ij|^2`` (Khayyer & Gotoh 2011,
     J. Comput. Phys. 230): multiplying a gradient by it makes the gradient exact for
     linear fields also where the kernel is truncated (free surface, walls).  Rows
-    whose matrix is near singular (isolated particles) fall back to the identity."""
+    whose matrix is near singular are regularised: the eigenvalues of ``C`` (1 on the
+    full lattice, about 0.5 across a flat free surface) are floored at
+    ``MIN_EIGENVALUE``, so that the correction amplifies a gradient at most 1 /
+    ``MIN_EIGENVALUE`` times (a splash particle with two neighbours in a line would
+    otherwise have its gradient multiplied without bound: measured, a run diverging
+    within 1 s of free sloshing)."""
     dim = pairs.dx.shape[1]
     e = pairs.dx / pairs.r[:, None]
     outer = (e[:, :, None] * e[:, None, :]).reshape(-1, dim * dim) * pairs.w_small[:, None]
     c = dim / n0 * (scatter(pairs.i, outer, size) + scatter(pairs.j, outer, size)).reshape(size, dim, dim)
-    det = np.linalg.det(c)
-    ok = det > 0.1 ** dim
-    c[~ok] = np.eye(dim)
-    return np.linalg.inv(c)
+    lam, vec = np.linalg.eigh(c)
+    lam = np.maximum(lam, MIN_EIGENVALUE)
+    return np.einsum("nik,nk,njk->nij", vec, 1.0 / lam, vec)
+
+
+MIN_EIGENVALUE = 0.2
 
 
 GRADIENTS = {

@@ -44,6 +44,45 @@ NEEDS_DIVERGENCE = {"mixed"}
 
 
 # ------------------------------------------------------------------ assembly
+class CsrPattern:
+    """The CSR structure of a symmetric ``n x n`` matrix with entries at the half pairs
+    ``(pi, pj)``, their mirrors and the diagonal.
+
+    Built once per neighbour list (the Verlet list keeps its pairs for several
+    steps), then :meth:`matrix` fills it with one gather per step instead of a
+    COO-to-CSR conversion.  Duplicate pairs are not allowed."""
+
+    def __init__(self, pi, pj, n: int):
+        m = len(pi)
+        rows = np.concatenate([pi, pj, np.arange(n)])
+        cols = np.concatenate([pj, pi, np.arange(n)])
+        # scipy's COO -> CSR conversion with the source position (1-based) as value
+        # gives the permutation in linear time (counting sort by row, then per row)
+        perm = sp.csr_matrix((np.arange(1, 2 * m + n + 1, dtype=np.float64), (rows, cols)), shape=(n, n))
+        perm.sort_indices()
+        self.order = perm.data.astype(np.int64) - 1
+        self.indices, self.indptr = perm.indices, perm.indptr
+        self.n, self.m = n, m
+        self.key = None
+
+    def matrix(self, offdiag: np.ndarray, diag: np.ndarray) -> sp.csr_matrix:
+        values = np.concatenate([offdiag, offdiag, diag])[self.order]
+        # copies: the caller may compact the matrix in place (eliminate_zeros)
+        return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
+
+
+def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coefficient):
+    """:func:`assemble` on a cached :class:`CsrPattern` (same matrix, explicit zeros removed)."""
+    n = pattern.n
+    diag = np.bincount(pi, w, minlength=n)[:n] + np.bincount(pj, w, minlength=n)[:n]
+    both = unknown[pi] & unknown[pj]
+    known = ~unknown[:n]
+    d = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0, coefficient * diag + diag_extra)
+    matrix = pattern.matrix(np.where(both, -coefficient * w, 0.0), d)
+    matrix.eliminate_zeros()
+    return matrix
+
+
 def assemble(pi, pj, w, unknown, diag_extra, coefficient, n_candidates):
     """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
     over the first ``n_candidates`` particles (the possible unknowns).

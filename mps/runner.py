@@ -145,8 +145,9 @@ class MpsRun:
             "method": "mps", "label": self.label or "mps", "status": self.status, "error": self.error,
             "case": self.case.to_dict(), "case_fingerprint": case_fingerprint(self.case),
             "variants": {k: getattr(self.case.mps, k) for k in
-                         ("weight", "gradient", "free_surface", "ppe_source", "wall_pressure", "gradient_correction",
-                          "collision", "clamp_negative_pressure", "compressibility", "gamma")},
+                         ("scheme", "weight", "gradient", "free_surface", "ppe_source", "wall_pressure",
+                          "gradient_correction", "shifting", "shifting_coefficient", "collision",
+                          "clamp_negative_pressure", "compressibility", "gamma")},
             "resolution": {"spacing": s.l0, "particles": counts},
             "geometry_snapped": s.layout.snapped,
             "reference_values": {"n0": s.ref.n0, "n0_laplacian": s.ref.n0_laplacian, "lambda": s.ref.lam, "f0": s.ref.f0},

@@ -28,7 +28,7 @@ from . import operators as ops
 from .lattice import reference_values
 from .neighbours import NeighbourList, Pairs, make_pairs, small_subset
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
-from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble, solve, unanchored
+from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
 from .surface import NEEDS_ASYMMETRY
 from .variants import REGISTRIES
 
@@ -62,6 +62,7 @@ class MpsSolver:
         self.gradient = REGISTRIES["gradient"][cfg.gradient]
         self.detect_surface = REGISTRIES["free_surface"][cfg.free_surface]
         self.source = REGISTRIES["ppe_source"][cfg.ppe_source]
+        self.shift = REGISTRIES["shifting"][cfg.shifting]
         self.need_asym = cfg.free_surface in NEEDS_ASYMMETRY
         self.need_div = cfg.ppe_source in NEEDS_DIVERGENCE
         self.re_s = cfg.re_number_density * self.l0
@@ -100,6 +101,7 @@ class MpsSolver:
         self.surface = np.zeros(self.size, dtype=bool)
         self.dt_last = 0.0
         self._last_pairs = None
+        self._last_system = None
 
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
@@ -119,6 +121,7 @@ class MpsSolver:
         self.neighbours.invalidate()
         self.linear_solver.invalidate()
         self._last_pairs = None
+        self._last_system = None
 
     # ------------------------------------------------------------------ pieces
     def _move_walls(self, t: float) -> None:
@@ -148,8 +151,16 @@ class MpsSolver:
 
     def _collisions(self, pairs: Pairs, dt: float) -> None:
         """Koshizuka et al. (1998) collision model: approaching pairs closer than
-        ``collision_distance l0`` exchange normal momentum with restitution ``e``."""
-        close = (pairs.r < self.cfg.collision_distance * self.l0) & (self.kind[pairs.j] != DUMMY)
+        ``collision_distance l0`` exchange normal momentum with restitution ``e``.
+
+        Against wall and dummy particles the distance is ``wall_collision_distance l0``
+        (0.75 by default): wall particles are l0 apart, so a particle aimed at the
+        middle of a gap is never nearer than 0.5 l0 to either and, with 0.5, slips
+        through the wall (measured on spheric10-lateral-water at 10 mm: splash left
+        through the roof).  At 0.75 it is caught 0.56 l0 before the wall line, while a
+        particle resting on a wall (l0 from it, 0.87 l0 when pressed) is not touched."""
+        rigid_pair = pairs.j >= self.n_fluid
+        close = pairs.r < np.where(rigid_pair, self.cfg.wall_collision_distance, self.cfg.collision_distance) * self.l0
         if not close.any():
             return False
         i, j = pairs.i[close], pairs.j[close]
@@ -175,10 +186,20 @@ class MpsSolver:
         fluid_pairs = small.j < self.n_fluid
         n_fluid = ops.scatter(small.i[fluid_pairs], small.w_small[fluid_pairs], self.size) + \
             ops.scatter(small.j[fluid_pairs], small.w_small[fluid_pairs], self.size)
-        surface_active = self.detect_surface(n_star[active], n_fluid[active], asym[active],
+        nonzero = small.w_small > 0
+        count = np.bincount(small.i[nonzero], minlength=self.size) + np.bincount(small.j[nonzero], minlength=self.size)
+        count[self.n_fluid:] += self.walls.rigid_count
+        surface_active = self.detect_surface(n_star[active], n_fluid[active], asym[active], count[active],
                                              self.kind[active] == WALL, self.cfg, self.ref)
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
+        # a wall particle that touches no interior fluid particle is wetted by splash
+        # only: as an unknown it would take the impact of a lone droplet as a pressure
+        # spread over the wall (measured: 5e5 Pa, shooting the droplet off at 14 m/s).
+        # It is a free-surface particle; the collision model handles the droplet.
+        wet = (small.i < self.n_fluid) & (self.kind[small.j] == WALL) & (small.w_small > 0)
+        wet_inner = np.bincount(small.j[wet], ~surface[small.i[wet]], minlength=self.size) > 0
+        surface[:self.n_active] |= (self.kind[:self.n_active] == WALL) & ~wet_inner[:self.n_active]
         div = ops.divergence(small, self.velocity, self.ref.n0, self.size) if self.need_div else None
         rhs = self.source(n_star, div, self.rho, dt, self.ref.n0, self.cfg.gamma)
         t1 = time.perf_counter()
@@ -187,7 +208,10 @@ class MpsSolver:
         coefficient = 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian)
         diag_extra = self.rho * self.cfg.compressibility / dt**2
         n = self.walls.n_candidates
-        matrix = assemble(pi, pj, w, unknown, diag_extra, coefficient, n)
+        pattern = self.walls.pattern(pairs.i, pi, pj)
+        matrix = assemble_pattern(pattern, pi, pj, w, unknown, diag_extra, coefficient)
+        if self.walls.shares_viscosity_pairs:
+            self._last_system = (pattern, w)
         pockets = unanchored(matrix, unknown[:n])
         if pockets.any():
             # a pocket of unknowns with no free-surface neighbour makes the system singular
@@ -196,7 +220,7 @@ class MpsSolver:
             unknown[:n] &= ~pockets
             surface[:n] |= pockets
             self.pocket_particles += int(pockets.sum())
-            matrix = assemble(pi, pj, w, unknown, diag_extra, coefficient, n)
+            matrix = assemble_pattern(pattern, pi, pj, w, unknown, diag_extra, coefficient)
         b = np.where(unknown[:n], -rhs[:n], 0.0)
         x0 = np.where(unknown[:n], self.pressure[:n], 0.0)
         t2 = time.perf_counter()
@@ -223,13 +247,18 @@ class MpsSolver:
         nf = self.n_fluid
         # viscosity at r^n with the pair list of the previous step (positions differ from
         # r^n only by the pressure correction dt^2/rho grad P), or a fresh one at the start
-        pairs = self._last_pairs
-        if pairs is None:
-            pairs, _ = self._pairs(self.t)
         t0 = time.perf_counter()
-        lap_mask = self.kind[pairs.j] != DUMMY
-        lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size, lap_mask, self.dim)
-        self.velocity[:nf] += dt * (self.nu * lap_u[:nf] + self.gravity)
+        if self._last_system is not None:
+            lap_u = self._viscous_laplacian(*self._last_system)
+        else:
+            pairs = self._last_pairs
+            if pairs is None:
+                pairs, _ = self._pairs(self.t)
+                t0 = time.perf_counter()
+            lap_mask = self.kind[pairs.j] != DUMMY
+            lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size,
+                                  lap_mask, self.dim)[:nf]
+        self.velocity[:nf] += dt * (self.nu * lap_u + self.gravity)
         self.position[:nf] += dt * self.velocity[:nf]
         self.timings["operators"] += time.perf_counter() - t0
         t_new = self.t + dt
@@ -253,13 +282,27 @@ class MpsSolver:
         correction = -dt / self.rho * grad
         self.velocity[:nf] += correction
         self.position[:nf] += dt * correction
+        shift = self.shift(small, surface, self.ref.n0, self.l0, self.cfg.shifting_coefficient, self.size, nf)
+        if shift is not None:
+            self.position[:nf] += shift
         self.timings["operators"] += time.perf_counter() - t0
         self.pressure, self.surface = pressure, surface
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
-        self._last_pairs = pairs.laplacian_only()
+        if self._last_system is None:
+            self._last_pairs = pairs.laplacian_only()
         self._check(t_new)
         return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
+
+    def _viscous_laplacian(self, pattern, w) -> np.ndarray:
+        """``<lap u>`` of the fluid particles from the last Laplacian system's pairs and
+        weights (the same pairs as the viscosity's: fluid and wall, no dummies)."""
+        n = pattern.n
+        weights = pattern.matrix(w, np.zeros(n))
+        u = self.velocity[:n]
+        row_sum = np.asarray(weights.sum(axis=1)).ravel()
+        lap = weights @ u - row_sum[:, None] * u
+        return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
 
     def _check(self, t: float) -> None:
         """Stop on NaN/Inf or fluid particles that left the tank."""

@@ -27,28 +27,48 @@ def _common(n, n_fluid, is_wall, params, ref):
     return isolated | wall_surface
 
 
-def number_density(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
+def number_density(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """Surface if ``n*_i < beta n0`` (2-17); ``beta`` default 0.97."""
     return (n < params.beta * ref.n0) | _common(n, n_fluid, is_wall, params, ref)
 
 
-def asymmetry(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
+def asymmetry(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """Surface if ``|F_i| > alpha``, ``alpha = alpha_ratio |F0|`` (2-18, 2-19)."""
     fluid_surface = ~is_wall & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
     return fluid_surface | _common(n, n_fluid, is_wall, params, ref)
 
 
-def combined(n, n_fluid, asym, is_wall, params, ref) -> np.ndarray:
+def combined(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """Surface if ``n* < beta_low n0``; else if ``n* < beta n0`` and ``|F| > alpha``."""
     low = n < params.beta_low * ref.n0
     mid = (n < params.beta * ref.n0) & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
     return ((low | mid) & ~is_wall) | _common(n, n_fluid, is_wall, params, ref)
 
 
+def neighbour_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
+    """Surface if the particle has fewer than ``beta_count N0`` neighbours within the
+    number-density radius (Tanaka & Masunaga 2010, J. Comput. Phys. 229; ``N0``
+    counted on the lattice, 12 in 2D and 32 in 3D; ``beta_count`` default 0.85).
+    Unlike the number density, the count does not grow when two particles are
+    pressed together: a compressed particle in a thin sheet or splash, which the
+    number density calls interior, stays a surface particle and does not take a
+    large pressure among Dirichlet neighbours.  Fluid particles only; walls as in
+    the other detectors."""
+    fluid_surface = ~is_wall & (count < params.beta_count * ref.count0)
+    return fluid_surface | _common(n, n_fluid, is_wall, params, ref)
+
+
+def combined_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
+    """``combined`` or ``neighbour-count``: a surface particle by either test."""
+    return combined(n, n_fluid, asym, count, is_wall, params, ref) | (~is_wall & (count < params.beta_count * ref.count0))
+
+
 FREE_SURFACE = {
     "number-density": number_density,
     "asymmetry": asymmetry,
     "combined": combined,
+    "neighbour-count": neighbour_count,
+    "combined-count": combined_count,
 }
 # Detectors that need the asymmetry vector F (the others skip computing it).
-NEEDS_ASYMMETRY = {"asymmetry", "combined"}
+NEEDS_ASYMMETRY = {"asymmetry", "combined", "combined-count"}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from .operators import GRADIENTS
 from .pressure import PPE_SOURCES, PRESSURE_SOLVERS
+from .shifting import SHIFTING
 from .surface import FREE_SURFACE
 from .walls import WALL_PRESSURE
 from .weights import WEIGHTS
@@ -18,6 +19,7 @@ REGISTRIES = {
     "free_surface": FREE_SURFACE,
     "ppe_source": PPE_SOURCES,
     "wall_pressure": WALL_PRESSURE,
+    "shifting": SHIFTING,
 }
 
 DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
@@ -26,6 +28,29 @@ DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
     "free_surface": "combined",
     "ppe_source": "mixed",
     "wall_pressure": "koshizuka-1996",
+    "shifting": "none",
 }
 
-__all__ = ["REGISTRIES", "DEFAULTS", "PRESSURE_SOLVERS"]
+# Named schemes: ``[mps] scheme = NAME`` sets these keys unless the case sets them itself.
+SCHEMES = {
+    # the thesis's / MLParticle-SJTU's scheme, DEFAULTS above
+    "mlparticle-sjtu": {},
+    # The suite's stabilised scheme, each part a published model (see the modules):
+    # Koshizuka's (P_j - P_min) gradient times the Khayyer-Gotoh correction matrix
+    # (exact for linear pressure at the free surface, where Tanaka's form gives half
+    # the hydrostatic force), Lind's shifting against the square lattice's shear
+    # instability, and the neighbour-count surface test of Tanaka & Masunaga against
+    # compressed particles in thin sheets.  Measured against mlparticle-sjtu at 20
+    # particles over the depth (2026-12-14): free-sloshing period -1.5 % against
+    # -12 %, decay time 7 s against 1.2 s; still-tank max speed 0.29 against 0.70
+    # sqrt(g h); both complete spheric10-lateral-water at 10 mm.
+    "stabilised": {
+        "gradient": "koshizuka-1998",
+        "gradient_correction": True,
+        "shifting": "lind-2012",
+        "shifting_coefficient": 0.2,
+        "free_surface": "combined-count",
+    },
+}
+
+__all__ = ["REGISTRIES", "DEFAULTS", "PRESSURE_SOLVERS", "SCHEMES"]

@@ -21,20 +21,39 @@ import numpy as np
 from . import operators as ops
 from .neighbours import make_pairs, rigid_pairs
 from .particles import DUMMY, FLUID, WALL
+from .pressure import CsrPattern
 
 
 class _Walls:
+    # True when the Laplacian system's pairs are exactly the viscosity's (fluid and
+    # wall particles, no dummies), so that the step can reuse its matrix
+    shares_viscosity_pairs = False
+
     def __init__(self, solver):
         self.s = solver
+        self._pattern = None
         pos = solver.layout.positions
         ri, rj = rigid_pairs(pos, solver.n_fluid, solver.re_l)
         pairs = make_pairs(ri, rj, pos, solver.weight, solver.re_s, solver.re_l)
         self.rigid_n = ops.number_density(pairs, solver.size)
+        nonzero = pairs.w_small > 0
+        self.rigid_count = (np.bincount(ri[nonzero], minlength=solver.size)
+                            + np.bincount(rj[nonzero], minlength=solver.size))[solver.n_fluid:]
         self._rigid = (ri, rj, pairs)
+
+    def pattern(self, verlet_i, pi, pj) -> CsrPattern:
+        """The CSR pattern of the Laplacian system, rebuilt when the neighbour list is
+        (``verlet_i`` is the list's index array, replaced at every rebuild)."""
+        if self._pattern is None or self._pattern.key is not verlet_i:
+            self._pattern = CsrPattern(pi, pj, self.n_candidates)
+            self._pattern.key = verlet_i
+        return self._pattern
 
 
 class PpeWalls(_Walls):
     """Wall particles in the pressure equation (Koshizuka & Oka 1996; thesis 2.2)."""
+
+    shares_viscosity_pairs = True
 
     def __init__(self, solver):
         super().__init__(solver)
@@ -43,14 +62,20 @@ class PpeWalls(_Walls):
         both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (pairs.w_lap > 0)
         self.rigid_lap = (ri[both_wall], rj[both_wall], pairs.w_lap[both_wall])
         self.n_candidates = solver.n_active
+        self._lap_key = None
 
     def laplacian_system(self, pairs, surface):
         kind = self.s.kind
         unknown = (kind != DUMMY) & ~surface
-        lap = (kind[pairs.j] != DUMMY) & (pairs.w_lap > 0)
-        ri, rj, rw = self.rigid_lap
-        return (np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]),
-                np.concatenate([pairs.w_lap[lap], rw]), unknown)
+        # every candidate pair, w = 0 beyond the radius: the pairs (and so the CSR
+        # pattern) stay fixed while the neighbour list does, and are cached with it
+        if self._lap_key is not pairs.i:
+            lap = np.flatnonzero(kind[pairs.j] != DUMMY)
+            ri, rj, _ = self.rigid_lap
+            self._lap = (lap, np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]))
+            self._lap_key = pairs.i
+        lap, pi, pj = self._lap
+        return pi, pj, np.concatenate([pairs.w_lap[lap], self.rigid_lap[2]]), unknown
 
     def rigid_pressure(self, pairs, pressure, t):
         s = self.s
@@ -71,7 +96,7 @@ class ExtrapolatedWalls(_Walls):
     def laplacian_system(self, pairs, surface):
         kind = self.s.kind
         unknown = (kind == FLUID) & ~surface
-        lap = (pairs.j < self.s.n_fluid) & (pairs.w_lap > 0)
+        lap = pairs.j < self.s.n_fluid
         return pairs.i[lap], pairs.j[lap], pairs.w_lap[lap], unknown
 
     def _effective_gravity(self, t: float, h: float = 1e-5) -> np.ndarray:

@@ -141,16 +141,20 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class MpsConfig:
+    scheme: str = "mlparticle-sjtu"
     spacing: float = 0.01
     weight: str = "zhang-wan-2011"
     gradient: str = "tanaka-masunaga-2010"
     free_surface: str = "combined"
     ppe_source: str = "mixed"
     wall_pressure: str = "koshizuka-1996"
+    shifting: str = "none"
+    shifting_coefficient: float = 0.05
     pressure_solver: str = "amg-cg"
     gamma: float = 0.01
     beta: float = 0.97
     beta_low: float = 0.8
+    beta_count: float = 0.85
     alpha_ratio: float = 0.9
     re_number_density: float = 2.1
     re_laplacian: float = 4.01
@@ -159,6 +163,7 @@ class MpsConfig:
     dt_max: float = 1.0e-3
     collision: bool = True
     collision_distance: float = 0.5
+    wall_collision_distance: float = 0.75
     collision_restitution: float = 0.2
     compressibility: float = 0.0
     clamp_negative_pressure: bool = True
@@ -355,7 +360,7 @@ def case_from_dict(data: dict, base_dir: Path | None = None, source: str | None 
     tank = _build_tank(data["tank"])
     liquid = _build(Liquid, data["liquid"], "liquid", nested={"column": LiquidColumn})
     run = _build(RunConfig, data["run"], "run")
-    mps = _build(MpsConfig, data.get("mps", {}), "mps")
+    mps = _build(MpsConfig, _with_scheme(data.get("mps", {})), "mps")
     vof = _build(VofConfig, data.get("vof", {}), "vof")
     initial = _build(Initial, data.get("initial", {}), "initial")
     probes = tuple(_build(Probe, p, f"probes[{k}]") for k, p in enumerate(data.get("probes", [])))
@@ -368,6 +373,18 @@ def case_from_dict(data: dict, base_dir: Path | None = None, source: str | None 
                 source=source)
     validate(case)
     return case
+
+
+def _with_scheme(mps: dict) -> dict:
+    """The ``[mps]`` table over the defaults of its named ``scheme`` (``mps.variants.SCHEMES``):
+    keys the case sets win over the scheme's."""
+    from mps.variants import SCHEMES  # noqa: PLC0415
+    if not isinstance(mps, dict):
+        return mps
+    name = mps.get("scheme", "mlparticle-sjtu")
+    if name not in SCHEMES:
+        raise CaseError("mps.scheme", name, f"unknown scheme; valid names: {', '.join(SCHEMES)}")
+    return {**SCHEMES[name], **mps}
 
 
 def _check_keys(prefix: str, data: dict, allowed: set[str]) -> None:
@@ -584,8 +601,8 @@ def _validate_mps(case: Case) -> None:
     if smallest / m.spacing < 8:
         raise CaseError("mps.spacing", m.spacing, f"too coarse: the liquid depth {smallest:g} m needs at least 8 "
                         f"particles, i.e. spacing <= {smallest / 8:.4g} m")
-    checks = {"gamma": (0.0, 1.0), "beta": (0.5, 1.0), "beta_low": (0.3, 1.0), "alpha_ratio": (0.1, 2.0),
-              "courant": (0.0, 1.0), "collision_distance": (0.0, 1.0), "collision_restitution": (0.0, 1.0)}
+    checks = {"gamma": (0.0, 1.0), "beta": (0.5, 1.0), "beta_low": (0.3, 1.0), "beta_count": (0.3, 1.0), "alpha_ratio": (0.1, 2.0),
+              "courant": (0.0, 1.0), "collision_distance": (0.0, 1.0), "wall_collision_distance": (0.0, 1.0), "collision_restitution": (0.0, 1.0)}
     for key, (lo, hi) in checks.items():
         v = getattr(m, key)
         if not lo <= v <= hi:

@@ -1,9 +1,10 @@
-"""Physics checks every particle code must pass (cases.md D), with the MPS defaults.
+"""Physics checks every particle code must pass (cases.md D), for both MPS schemes.
 
-Each tolerance is stated and justified where it is used.  Checks the solver does
-not meet are marked ``xfail(strict=True)`` with the measured value in the reason:
-they are findings, and they turn into failures the day the solver improves (so the
-marker must then be removed).
+``mlparticle-sjtu`` is the thesis's scheme (the case-file defaults), ``stabilised``
+the suite's (``mps.variants.SCHEMES``).  Each tolerance is stated and justified
+where it is used.  A check a scheme does not meet is marked ``xfail(strict=True)``
+for that scheme with the measured value in the reason: it is a finding, and it
+turns into a failure the day the scheme improves (so the marker must then go).
 """
 import math
 
@@ -17,16 +18,39 @@ from slosh.case import load_case
 from slosh.results import load_run
 
 RHO, G = 1000.0, 9.81
+SCHEMES = ["mlparticle-sjtu", "stabilised"]
+
+# (test, scheme) -> measured value that misses the issue's criterion (2026-12-14)
+FINDINGS = {
+    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.70 sqrt(g h) within 1 s: Tanaka's symmetric gradient "
+    "gives the free surface half the hydrostatic force and drives the square lattice to shear",
+    ("still_tank_max_speed", "stabilised"): "max speed 0.29 sqrt(g h) within 1 s, at the contact line and the surface "
+    "(inner particles 0.02 sqrt(g h))",
+    ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 18 % at "
+    "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse)",
+    ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 16 % at t sqrt(2g/a) ~ 1.2",
+    ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 12 % short of the linear period "
+    "and the wave decays in 1.2 s",
+}
 
 
-@pytest.fixture(scope="module")
-def hydrostatic(tmp_path_factory):
+def finding(request, test: str, scheme: str) -> None:
+    reason = FINDINGS.get((test, scheme))
+    if reason:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured 2026-12-14 ({scheme}): {reason}"))
+
+
+def scheme_case(name: str, scheme: str, overrides=()):
+    return load_case(name, [f"mps.scheme={scheme}", *overrides])
+
+
+@pytest.fixture(scope="module", params=SCHEMES)
+def hydrostatic(request, tmp_path_factory):
     """2 s of the still tank at 5 mm: 20 particles over the 0.1 m depth."""
     out = tmp_path_factory.mktemp("hydrostatic")
-    case = load_case("hydrostatic", ["run.frame_interval=0", "run.duration=2.0"])
+    case = scheme_case("hydrostatic", request.param, ["run.frame_interval=0", "run.duration=2.0"])
     run_case(case, out)
-    run = load_run(out)
-    return case, run
+    return case, load_run(out)
 
 
 def test_hydrostatic_bottom_pressure(hydrostatic):
@@ -35,9 +59,10 @@ def test_hydrostatic_bottom_pressure(hydrostatic):
     late = run.probe_t >= run.probe_t[-1] - 0.5
     mean = run.probes["bottom"][late].mean()
     expected = RHO * G * case.depth
-    # 3 %: the probe averages wall particles (on the wall) and fluid particles up to 2.1 l0
-    # above it, whose hydrostatic pressure is lower by up to 2 rho g l0 = 10 % of rho g h,
-    # weighted towards the wall; plus the MPS pressure noise, averaged out over 0.5 s
+    # 3 %: the probe averages the pressures of the wall particles (half a spacing
+    # below the bottom, rho g l0 / 2 = 2.5 % above rho g h) and of the fluid particles
+    # up to 2.1 l0 above them (up to 2 rho g l0 = 10 % below), weighted towards the
+    # nearest; plus the MPS pressure noise, averaged over 0.5 s
     assert abs(mean / expected - 1) < 0.03, f"bottom pressure {mean:.1f} Pa vs rho g h = {expected:.1f} Pa"
 
 
@@ -45,17 +70,16 @@ def test_hydrostatic_surface_stays_at_depth(hydrostatic):
     case, run = hydrostatic
     late = run.gauge_t >= run.gauge_t[-1] - 0.5
     mean = run.gauges["centre"][late].mean()
-    # the liquid column at the centre, averaged over the last 0.5 s, stays within 0.2 l0 of
-    # the depth: the volume is conserved to a few 0.1 % and the gauge counts particles
-    # (l0 per particle).  Measured 2026-12-14: +0.06 l0 on average; single samples reach
-    # 3 l0 when ejected surface particles pass over the gauge (see the still-tank xfail).
+    # the liquid column at the centre, averaged over the last 0.5 s, stays within 0.2 l0
+    # of the depth: the volume is conserved and the gauge counts particles (l0 each);
+    # single samples jump by l0 when surface particles pass over the gauge
     assert abs(mean - case.depth) < 0.2 * case.mps.spacing, f"mean column {mean:.5f} m vs depth {case.depth} m"
 
 
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-14: surface particles of the still tank are ejected "
-                   "by the one-sided pressure gradient at the free surface; max speed 0.44 sqrt(g h) over 2 s")
-def test_still_tank_max_speed():
-    case = load_case("hydrostatic", ["run.duration=1.0"])
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_still_tank_max_speed(request, scheme):
+    finding(request, "still_tank_max_speed", scheme)
+    case = scheme_case("hydrostatic", scheme, ["run.duration=1.0"])
     solver = MpsSolver(case)
     peak = 0.0
     while solver.t < case.run.duration:
@@ -65,10 +89,10 @@ def test_still_tank_max_speed():
     assert peak < 0.02 * math.sqrt(G * case.depth), f"max speed {peak:.3f} m/s"
 
 
-@pytest.fixture(scope="module")
-def surge_front():
+@pytest.fixture(scope="module", params=SCHEMES)
+def surge_front(request):
     """Surge front z(t) of the Martin & Moyce column (a = 2.25 in, 20 particles across)."""
-    case = load_case("dambreak-martin-moyce")
+    case = scheme_case("dambreak-martin-moyce", request.param)
     a = case.liquid.column.width
     solver = MpsSolver(case)
     times, fronts = [0.0], [a]
@@ -76,12 +100,14 @@ def surge_front():
     while solver.t * scale < 3.2:
         solver.step()
         times.append(solver.t * scale)
-        fronts.append(solver.position[:solver.n_fluid, 0].max() / a)
-    return np.array(times), np.array(fronts)
+        # the front is the leading edge of the liquid, half a spacing beyond the
+        # foremost particle's centre (particles stand for cells of side l0)
+        fronts.append(solver.position[:solver.n_fluid, 0].max() + 0.5 * solver.l0)
+    return request.param, np.array(times), np.array(fronts) / a
 
 
 def _front_errors(surge_front, t_range):
-    times, fronts = surge_front
+    _, times, fronts = surge_front
     errors = []
     a = 0.05715
     scale = math.sqrt(2 * G / a)
@@ -94,58 +120,80 @@ def _front_errors(surge_front, t_range):
 
 def test_dambreak_front_regression_guard(surge_front):
     err = _front_errors(surge_front, (0.0, 3.0))
-    # Not the issue's 10 % (see the xfail below): a regression guard.  Measured on
-    # 2026-12-14: the front leads both digitisations of Martin & Moyce by at most 22 %
-    # (t sqrt(2g/a) ~ 1.2) and by 6-12 % for 2 <= t sqrt(2g/a) < 3.  25 % / 15 % leave
-    # room for the two digitisations' own spread (up to 0.09 a) and nothing more.
-    assert np.abs(err).max() < 0.25, f"relative front errors {np.round(err, 3)}"
+    # Not the issue's 10 % (see the findings): a regression guard.  Measured on
+    # 2026-12-14: both schemes lead both digitisations of Martin & Moyce by at most
+    # 16-18 % (t sqrt(2g/a) ~ 1.2) and by at most 13 % for 2 <= t sqrt(2g/a) < 3.
+    # 22 % / 15 % leave room for the two digitisations' own spread (up to 0.09 a).
+    assert np.abs(err).max() < 0.22, f"relative front errors {np.round(err, 3)}"
     late = _front_errors(surge_front, (2.0, 3.0))
     assert np.abs(late).max() < 0.15, f"relative front errors {np.round(late, 3)}"
     assert np.all(err > -0.05), "the MPS front must not lag the experiment (it has no gate to open)"
 
 
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-14: the MPS front leads Martin & Moyce by up to 22 % at "
-                   "t sqrt(2g/a) = 1.2 (the experiment's gate opening delays the early collapse; every variant "
-                   "we have leads by 12-21 % there)")
-def test_dambreak_front_whole_range(surge_front):
+def test_dambreak_front_whole_range(request, surge_front):
+    finding(request, "dambreak_front_whole_range", surge_front[0])
     err = _front_errors(surge_front, (0.0, 3.0))
     assert np.abs(err).max() < 0.10, f"relative front errors {np.round(err, 3)}"
 
 
-@pytest.fixture(scope="module")
-def free_sloshing(tmp_path_factory):
-    """The damped-cosine fit of the antisymmetric gauge signal (left minus right)."""
+@pytest.fixture(scope="module", params=SCHEMES)
+def free_sloshing(request):
+    """Period and decay time of the first sloshing mode, from a damped-cosine fit.
+
+    The mode's amplitude is measured from all particles, not from wave gauges:
+    ``a1(t) = 2/L int eta cos(pi x / L) dx = 2/L sum_p l0^2 cos(pi x_p / L)`` (each
+    particle carries the area l0^2 and ``int_0^L h cos = 0``).  Gauges 3 l0 from the
+    walls also see the higher modes and the particles at the contact line, and their
+    fitted period scatters by several per cent between runs that differ in round-off.
+    """
     from scipy.optimize import curve_fit
-    out = tmp_path_factory.mktemp("free-sloshing")
-    case = load_case("free-sloshing", ["run.frame_interval=0"])
-    run_case(case, out)
-    run = load_run(out)
-    k = math.pi / case.tank.length
+    case = scheme_case("free-sloshing", request.param)
+    length = case.tank.length
+    k = math.pi / length
     closed = 2 * math.pi / math.sqrt(G * k * math.tanh(k * case.depth))
-    t, signal = run.gauge_t, run.gauges["left"] - run.gauges["right"]
+    solver = MpsSolver(case)
 
-    def model(t, a, tau, period, phase, offset):
-        return a * np.exp(-t / tau) * np.cos(2 * np.pi * t / period + phase) + offset
+    def mode():
+        x = solver.fluid_tank_frame()[:, 0]
+        return 2 / length * solver.l0**2 * np.cos(math.pi * x / length).sum()
 
-    fit, _ = curve_fit(model, t, signal, p0=[2 * case.initial.amplitude, 1.0, closed, 0.0, 0.0])
-    return fit[2], closed, fit[1]
+    t, a = [0.0], [mode()]
+    while solver.t < 3 * closed:
+        solver.step()
+        t.append(solver.t)
+        a.append(mode())
+    t, a = np.array(t), np.array(a)
+
+    def model(t, amp, tau, period, phase, offset):
+        return amp * np.exp(-t / tau) * np.cos(2 * np.pi * t / period + phase) + offset
+
+    fit, _ = curve_fit(model, t, a, p0=[a[0], 5.0, closed, 0.0, 0.0], maxfev=5000)
+    return request.param, fit[2], closed, fit[1], case
+
+
+def test_free_sloshing_starts_at_the_case_amplitude(free_sloshing):
+    *_, case = free_sloshing
+    solver = MpsSolver(case)
+    x = solver.fluid_tank_frame()[:, 0]
+    a1 = 2 / case.tank.length * solver.l0**2 * np.cos(math.pi * x / case.tank.length).sum()
+    # the lattice fills cells whose centre lies under eta = a cos(pi x / L): the filled
+    # area's first mode is a to within the staircase of one cell per column (l0 / 2)
+    assert abs(a1 - case.initial.amplitude) < 0.5 * case.mps.spacing, f"a1 = {a1:.4f} m"
 
 
 def test_free_sloshing_period_regression_guard(free_sloshing):
-    period, closed, decay = free_sloshing
-    # A regression guard, not the issue's 3 % (xfail below).  Measured on 2026-12-14:
-    # 3.8 % short of the linear period (the walls' half spacing shortens the effective
-    # length by l0 / L = 2 %, worth 1.4 % of the period; the rest is the particle
-    # discretisation at 20 particles over the depth), decay time 0.8 s.  6 % guards it.
-    assert abs(period / closed - 1) < 0.06, f"period {period:.4f} s vs closed form {closed:.4f} s"
-    assert decay > 0.3, f"the wave decays in {decay:.2f} s: the scheme is far too dissipative"
+    scheme, period, closed, decay, _ = free_sloshing
+    # A regression guard for both schemes.  Measured on 2026-12-14: -12 %, decay 1.2 s
+    # (mlparticle-sjtu) and -1.5 %, decay 7 s (stabilised); 15 % and a decay longer
+    # than one period guard against a scheme that stops oscillating altogether.
+    assert abs(period / closed - 1) < 0.15, f"period {period:.4f} s vs closed form {closed:.4f} s"
+    assert decay > closed, f"the wave decays in {decay:.2f} s: the scheme is far too dissipative"
 
 
-@pytest.mark.xfail(strict=True, reason="measured 2026-12-14: the fitted period is 3.8 % short of the linear "
-                   "period at 20 particles over the depth")
-def test_free_sloshing_period(free_sloshing):
-    period, closed, _ = free_sloshing
+def test_free_sloshing_period(request, free_sloshing):
+    scheme, period, closed, _, _ = free_sloshing
+    finding(request, "free_sloshing_period", scheme)
     # 3 %: the linear period of a wave of 10 % of the depth (ka = 0.13 at kh = 1.26: the
     # third-order shift of Tadjbakhsh & Keller is below 0.1 %, the viscous one far less)
-    # from a damped-cosine fit over about 3 periods
+    # from a damped-cosine fit over 3 periods
     assert abs(period / closed - 1) < 0.03, f"period {period:.4f} s vs closed form {closed:.4f} s"

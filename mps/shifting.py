@@ -1,0 +1,58 @@
+"""Particle shifting, registry ``shifting``.
+
+The semi-implicit MPS step moves particles along streamlines only; on the start
+lattice and in a still liquid the pressure-gradient errors let the square lattice
+shear into clumps and voids, and that re-arrangement is the noise of a still tank
+(measured here: inner speeds growing from 1e-4 to 2-4 % of ``sqrt(g h)`` within
+0.3 s at 20 particles over the depth).  Shifting (Xu, Stansby & Laurence 2009;
+Lind, Xu, Stansby & Rogers 2012, J. Comput. Phys. 231) moves every fluid particle
+a little, each step, down the gradient of the particle concentration:
+
+    dr_i = -A l0^2 <grad C>_i,   <grad C>_i = D/n0 sum_j (r_j - r_i)/|r_ij|^2 w_ij
+
+(the MPS gradient, in Tanaka & Masunaga's symmetric form, of a unit concentration;
+``A`` is ``mps.shifting_coefficient``, dimensionless, per step).  At the free
+surface the concentration gradient is the missing half of the kernel, not
+disorder: there only the component tangential to the surface is kept (Lind et al.
+2012), the normal being the asymmetry vector ``F``.  Wall and dummy particles
+count as neighbours, so a particle is pushed off a wall it is too close to.  A
+shift is capped at ``0.2 l0`` per step.  Velocities are not re-interpolated
+(first-order shifting; the shifts are a small fraction of ``l0``).
+
+- ``none``: no shifting (the thesis's and MLParticle-SJTU's scheme).
+- ``lind-2012``: as above.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import operators as ops
+
+MAX_SHIFT = 0.2  # in spacings, per step
+
+
+def shift_none(pairs, surface, n0, l0, coefficient, size, n_fluid):
+    return None
+
+
+def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid):
+    """Shift vectors of the fluid particles (``(n_fluid, D)``)."""
+    dim = pairs.dx.shape[1]
+    e = pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+    grad_c = dim / n0 * (ops.scatter(pairs.i, e, size) - ops.scatter(pairs.j, e, size))[:n_fluid]
+    shift = -coefficient * l0**2 * grad_c
+    surf = surface[:n_fluid]
+    if surf.any():
+        # the outward normal at the surface points against <grad C>
+        normal = -grad_c[surf] / np.maximum(np.linalg.norm(grad_c[surf], axis=1, keepdims=True), 1e-30)
+        s = shift[surf]
+        shift[surf] = s - np.einsum("md,md->m", s, normal)[:, None] * normal
+    length = np.linalg.norm(shift, axis=1, keepdims=True)
+    cap = MAX_SHIFT * l0
+    return np.where(length > cap, shift * (cap / np.maximum(length, 1e-30)), shift)
+
+
+SHIFTING = {
+    "none": shift_none,
+    "lind-2012": shift_lind_2012,
+}
