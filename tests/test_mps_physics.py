@@ -26,9 +26,9 @@ FINDINGS = {
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
     ("still_tank_max_speed", "stabilised"): "max speed 0.29 sqrt(g h) within 1 s, at the contact line and the surface "
     "(inner particles 0.02 sqrt(g h))",
-    ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 18 % at "
+    ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse)",
-    ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 16 % at t sqrt(2g/a) ~ 1.2",
+    ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 12 % short of the linear period "
     "and the wave decays in 1.2 s",
 }
@@ -121,8 +121,9 @@ def _front_errors(surge_front, t_range):
 def test_dambreak_front_regression_guard(surge_front):
     err = _front_errors(surge_front, (0.0, 3.0))
     # Not the issue's 10 % (see the findings): a regression guard.  Measured on
-    # 2026-12-14: both schemes lead both digitisations of Martin & Moyce by at most
-    # 16-18 % (t sqrt(2g/a) ~ 1.2) and by at most 13 % for 2 <= t sqrt(2g/a) < 3.
+    # 2026-12-14: the schemes lead both digitisations of Martin & Moyce by at most 20 %
+    # (mlparticle-sjtu) and 18 % (stabilised) at t sqrt(2g/a) ~ 1.2, and by at most
+    # 11 % and 13 % for 2 <= t sqrt(2g/a) < 3 (front = foremost centre + l0 / 2).
     # 22 % / 15 % leave room for the two digitisations' own spread (up to 0.09 a).
     assert np.abs(err).max() < 0.22, f"relative front errors {np.round(err, 3)}"
     late = _front_errors(surge_front, (2.0, 3.0))
