@@ -1,0 +1,78 @@
+"""Speed-ups keep results: the probe and gauge histories of a fixed 200-step run agree
+with the stored history to solver tolerance.
+
+The stored file was written by this module (``python tests/test_mps_regression.py
+--write``) and says which commit wrote it.  An optimisation that is meant to leave
+results unchanged (reordering sums, caching patterns, a different CSR build) must pass
+as it is; a change of the physics (a new default, a new layout) rewrites the file in
+the same commit and says so in the message.
+"""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mps.measure import Gauges, Probes  # noqa: E402
+from mps.step import MpsSolver  # noqa: E402
+from slosh.case import load_case  # noqa: E402
+
+DATA = Path(__file__).parent / "data" / "mps-200-steps.csv"
+# spheric10-lateral-water at 11.5 mm (8 particles over the depth) with a fixed step: the
+# roll moves every wall, so every phase of the step (walls, neighbours, operators,
+# assembly, solve, collisions) enters the pressures
+OVERRIDES = ["mps.spacing=0.0115", "mps.dt=0.0005", "run.frame_interval=0"]
+STEPS = 200
+
+
+def history() -> tuple[list[str], np.ndarray]:
+    solver = MpsSolver(load_case("spheric10-lateral-water", OVERRIDES))
+    probes, gauges = Probes(solver), Gauges(solver)
+    rows = []
+    for _ in range(STEPS):
+        solver.step()
+        wall = solver.pressure[solver.n_fluid:solver.n_active]
+        # the probe (sensor 1, at the still waterline) reads 0 for these 0.1 s: the
+        # summed wall-particle pressure and the largest pressure stand in as probes
+        loads = [wall.sum(), solver.pressure.max()]
+        rows.append(np.concatenate([[solver.t], probes(solver.t), loads, gauges(solver.t, solver.fluid_tank_frame())]))
+    return ["t", *probes.names, "wall_sum", "max", *gauges.names], np.array(rows)
+
+
+def test_200_step_history_unchanged():
+    names, now = history()
+    header = [line for line in DATA.read_text().splitlines() if not line.startswith("#")][0].split(",")
+    stored = np.loadtxt(DATA, delimiter=",", skiprows=2)
+    assert header == names and stored.shape == now.shape
+    np.testing.assert_array_equal(now[:, 0], stored[:, 0])          # fixed step: the same times
+    last_pressure = names.index("max")
+    pressure = slice(1, last_pressure + 1)
+    gauge = slice(last_pressure + 1, None)
+    # Pressures, each column relative to its largest stored value (1 Pa at least): the
+    # PPE is solved to a relative residual of 1e-8 each step; 200 steps of round-off
+    # from another summation order grow that by orders of magnitude but stay below
+    # 1e-5, while any change of the model moves these columns by more than 1e-3.
+    scale = np.maximum(np.abs(stored[:, pressure]).max(axis=0), 1.0)
+    moved = np.abs(now[:, pressure] - stored[:, pressure]) / scale
+    assert moved.max() < 1e-5, f"pressures moved by {moved.max():.3g} of their range ({names[pressure]})"
+    # gauges add up particle volumes: positions to the same relative accuracy (1e-6 m
+    # is 1e-4 of a spacing)
+    assert np.abs(now[:, gauge] - stored[:, gauge]).max() < 1e-6, "gauge heights moved"
+
+
+def write() -> None:
+    names, rows = history()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    head = (f"# {STEPS} MPS steps of spheric10-lateral-water with {' '.join(OVERRIDES)}; probe pressures (Pa) "
+            f"and gauge heights (m) after each step; written by tests/test_mps_regression.py --write on the "
+            f"tree of commit {commit or 'unknown'} (plus the working changes it carried)\n")
+    DATA.write_text(head + ",".join(names) + "\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n")
+
+
+if __name__ == "__main__":
+    if "--write" in sys.argv:
+        write()
+        print(f"written: {DATA}")
