@@ -46,13 +46,13 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
         with threadpool_limits(limits=1):
             case = load_case(case_name, overrides)
             last = {}
-            original = pressure.assemble
+            original = pressure.assemble_pattern
 
             def spy(*args, **kwargs):
                 last["matrix"] = original(*args, **kwargs)
                 return last["matrix"]
 
-            step_module.assemble = spy
+            step_module.assemble_pattern = spy
             solver = step_module.MpsSolver(case)
             for _ in range(warmup):
                 solver.step()

@@ -22,6 +22,7 @@ import numpy as np
 
 from slosh.case import load_case
 from slosh.cli import load_method
+from slosh.errors import NumericalFailure
 from slosh.results import atomic_write_bytes, load_run, write_json
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,12 @@ def _run(case_name: str, method: str, overrides: list[str], out: Path):
         old = json.loads((out / "run.json").read_text())
         if old.get("status") == "complete" and old.get("case") == case.to_dict():
             return load_run(out)
-    load_method(method)(case, out)
+    try:
+        load_method(method)(case, out)
+    except NumericalFailure as exc:
+        # a run that breaks is a finding of the study, not the end of it: its manifest
+        # says failed and where, and the scoring leaves it out of the error axis
+        log.warning("%s at %s failed: %s", method, out.name, exc)
     return load_run(out)
 
 
@@ -120,15 +126,26 @@ def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, ou
         runs += [_run(case_name, "vof", base + [f"vof.cell_size={c}"], out / f"vof-{c:g}") for c in vof_cells]
     elif vof_cells:
         log.warning("interFoam not found: VOF left out of the speed-against-error study")
-    rows = score_runs(case_name, runs)
+    complete = [r for r in runs if r.manifest.get("status") == "complete"]
+    rows = score_runs(case_name, complete) if complete else []
+    from comparisons.compare import resolution, resolution_size  # noqa: PLC0415
+    for run in runs:
+        if run.manifest.get("status") != "complete":
+            res = resolution(run)
+            rows.append({"method": run.method, "resolution_m": resolution_size(run),
+                         "size": res.get("fluid_particles") or res.get("particles") or res.get("cells"),
+                         "wall_time_s": run.manifest.get("wall_time_s"), "error": float("nan"),
+                         "error_name": rows[0]["error_name"] if rows else "", "path": str(run.path),
+                         "status": f"{run.manifest.get('status')}: {run.manifest.get('error')}"})
     for row, front in zip(rows, pareto(rows)):
         row["pareto"] = front
     plot(rows, out / "speed_vs_error.png", f"{case_name}: wall time against error")
     result = {"case": case_name, "duration_s": duration, "rows": rows}
     write_json(out / "speed_vs_error.json", result)
     lines = [f"# Speed against error: {case_name}", "", f"error: {rows[0]['error_name'] if rows else ''}", "",
-             "| method | resolution (m) | particles / cells | wall time (s) | error | Pareto |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r['method']} | {r['resolution_m']} | {r['size']} | {r['wall_time_s']:.1f} | {r['error']:.4g} | "
-              f"{'yes' if r['pareto'] else ''} |" for r in rows]
+             "| method | resolution (m) | particles / cells | wall time (s) | error | Pareto | status |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['method']} | {r['resolution_m']} | {r['size']} | {r['wall_time_s'] or 0:.1f} | {r['error']:.4g} | "
+              f"{'yes' if r['pareto'] else ''} | {r.get('status', 'complete')} |" for r in rows]
     atomic_write_bytes(out / "speed_vs_error.md", ("\n".join(lines) + "\n").encode())
     return result
