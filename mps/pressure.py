@@ -72,7 +72,15 @@ class CsrPattern:
 
 
 def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coefficient):
-    """:func:`assemble` on a cached :class:`CsrPattern` (same matrix, explicit zeros removed)."""
+    """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
+    over the ``pattern.n`` candidates (the possible unknowns), filled into ``pattern``.
+
+    ``pi, pj, w``: half pairs (each once) between particles that enter the Laplacian,
+    the pairs the pattern was built from; ``unknown``: boolean mask.  Rows of
+    candidates that are not unknowns (surface particles, Dirichlet ``P = 0``) are
+    identity rows with no coupling, so that the matrix keeps one size and a multigrid
+    hierarchy can be reused between steps.  Explicit zeros are removed.
+    """
     n = pattern.n
     diag = np.bincount(pi, w, minlength=n)[:n] + np.bincount(pj, w, minlength=n)[:n]
     both = unknown[pi] & unknown[pj]
@@ -81,27 +89,6 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     matrix = pattern.matrix(np.where(both, -coefficient * w, 0.0), d)
     matrix.eliminate_zeros()
     return matrix
-
-
-def assemble(pi, pj, w, unknown, diag_extra, coefficient, n_candidates):
-    """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
-    over the first ``n_candidates`` particles (the possible unknowns).
-
-    ``pi, pj, w``: half pairs (each once) between particles that enter the Laplacian;
-    ``unknown``: boolean mask.  Rows of candidates that are not unknowns (surface
-    particles, Dirichlet ``P = 0``) are identity rows with no coupling, so that the
-    matrix keeps one size and a multigrid hierarchy can be reused between steps.
-    """
-    n = n_candidates
-    diag = np.bincount(pi, w, minlength=n)[:n] + np.bincount(pj, w, minlength=n)[:n]
-    both = unknown[pi] & unknown[pj]
-    a, b, wb = pi[both], pj[both], -coefficient * w[both]
-    known = ~unknown[:n]
-    d = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0, coefficient * diag + diag_extra)
-    r = np.concatenate([a, b, np.arange(n)])
-    c = np.concatenate([b, a, np.arange(n)])
-    v = np.concatenate([wb, wb, d])
-    return sp.csr_matrix((v, (r, c)), shape=(n, n))
 
 
 def unanchored(matrix, unknown: np.ndarray) -> np.ndarray:
@@ -197,14 +184,19 @@ class AmgCg:
         return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
 
 
-class JacobiCg:
-    """CG with a Jacobi (diagonal) preconditioner, warm-started."""
+class _NoSetupKept:
+    """A solver that keeps nothing between solves: nothing to invalidate or rebuild."""
 
-    name = "jacobi-cg"
     rebuilds = 0
 
     def invalidate(self) -> None:
         pass
+
+
+class JacobiCg(_NoSetupKept):
+    """CG with a Jacobi (diagonal) preconditioner, warm-started."""
+
+    name = "jacobi-cg"
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
@@ -214,14 +206,10 @@ class JacobiCg:
         return x, SolveInfo(it, res, 0.0, time.perf_counter() - t0), info
 
 
-class Direct:
+class Direct(_NoSetupKept):
     """Sparse LU (SuperLU) direct solve."""
 
     name = "direct"
-    rebuilds = 0
-
-    def invalidate(self) -> None:
-        pass
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()

@@ -29,7 +29,7 @@ from .lattice import reference_values
 from .neighbours import NeighbourList, Pairs, make_pairs, small_subset
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
-from .surface import NEEDS_ASYMMETRY
+from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
 from .variants import REGISTRIES
 
 SKIN = 0.3  # Verlet skin, in spacings
@@ -64,6 +64,7 @@ class MpsSolver:
         self.source = REGISTRIES["ppe_source"][cfg.ppe_source]
         self.shift = REGISTRIES["shifting"][cfg.shifting]
         self.need_asym = cfg.free_surface in NEEDS_ASYMMETRY
+        self.need_count = cfg.free_surface in NEEDS_COUNT
         self.need_div = cfg.ppe_source in NEEDS_DIVERGENCE
         self.re_s = cfg.re_number_density * self.l0
         self.re_l = cfg.re_laplacian * self.l0
@@ -186,20 +187,16 @@ class MpsSolver:
         fluid_pairs = small.j < self.n_fluid
         n_fluid = ops.scatter(small.i[fluid_pairs], small.w_small[fluid_pairs], self.size) + \
             ops.scatter(small.j[fluid_pairs], small.w_small[fluid_pairs], self.size)
-        nonzero = small.w_small > 0
-        count = np.bincount(small.i[nonzero], minlength=self.size) + np.bincount(small.j[nonzero], minlength=self.size)
-        count[self.n_fluid:] += self.walls.rigid_count
-        surface_active = self.detect_surface(n_star[active], n_fluid[active], asym[active], count[active],
+        count = None
+        if self.need_count:   # small pairs all have w > 0: every pair is a neighbour
+            count = np.bincount(small.i, minlength=self.size) + np.bincount(small.j, minlength=self.size)
+            count[self.n_fluid:] += self.walls.rigid_count
+            count = count[active]
+        surface_active = self.detect_surface(n_star[active], n_fluid[active], asym[active], count,
                                              self.kind[active] == WALL, self.cfg, self.ref)
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
-        # a wall particle that touches no interior fluid particle is wetted by splash
-        # only: as an unknown it would take the impact of a lone droplet as a pressure
-        # spread over the wall (measured: 5e5 Pa, shooting the droplet off at 14 m/s).
-        # It is a free-surface particle; the collision model handles the droplet.
-        wet = (small.i < self.n_fluid) & (self.kind[small.j] == WALL) & (small.w_small > 0)
-        wet_inner = np.bincount(small.j[wet], ~surface[small.i[wet]], minlength=self.size) > 0
-        surface[:self.n_active] |= (self.kind[:self.n_active] == WALL) & ~wet_inner[:self.n_active]
+        surface |= splash_only_walls(small, surface, self.kind, self.n_fluid)
         div = ops.divergence(small, self.velocity, self.ref.n0, self.size) if self.need_div else None
         rhs = self.source(n_star, div, self.rho, dt, self.ref.n0, self.cfg.gamma)
         t1 = time.perf_counter()

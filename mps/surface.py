@@ -11,11 +11,14 @@ particle in a right-angled corner of the bulk keeps about ``0.43 n0`` of fluid
 neighbours, so 0.3 leaves corners alone.)  This keeps the pressure matrix
 non-singular.  (The same test cannot tell a wall particle touched by one splash
 particle, 0.16 n0 of fluid, from one in a corner of the bulk, 0.08 n0: walls are
-judged by their total number density only.)
+judged by their total number density, and after the fluid is classified by
+:func:`splash_only_walls`.)
 """
 from __future__ import annotations
 
 import numpy as np
+
+from .particles import WALL
 
 ISOLATED_RATIO = 0.5
 ISOLATED_FLUID_RATIO = 0.3
@@ -54,13 +57,27 @@ def neighbour_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray
     number density calls interior, stays a surface particle and does not take a
     large pressure among Dirichlet neighbours.  Fluid particles only; walls as in
     the other detectors."""
-    fluid_surface = ~is_wall & (count < params.beta_count * ref.count0)
-    return fluid_surface | _common(n, n_fluid, is_wall, params, ref)
+    return _few_neighbours(count, is_wall, params, ref) | _common(n, n_fluid, is_wall, params, ref)
 
 
 def combined_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """``combined`` or ``neighbour-count``: a surface particle by either test."""
-    return combined(n, n_fluid, asym, count, is_wall, params, ref) | (~is_wall & (count < params.beta_count * ref.count0))
+    return combined(n, n_fluid, asym, count, is_wall, params, ref) | _few_neighbours(count, is_wall, params, ref)
+
+
+def _few_neighbours(count, is_wall, params, ref) -> np.ndarray:
+    return ~is_wall & (count < params.beta_count * ref.count0)
+
+
+def splash_only_walls(pairs, surface, kind, n_fluid: int) -> np.ndarray:
+    """Wall particles none of whose fluid neighbours (small-radius ``pairs``) is an
+    interior particle of ``surface``: they are wetted by splash only, and as unknowns
+    would take the impact of a lone droplet as a pressure spread over the wall
+    (measured on spheric10-lateral-water at 10 mm: 5.7e5 Pa, the droplet shot off at
+    14 m/s).  They are free-surface particles; the collision model stops the droplet."""
+    wet = (pairs.i < n_fluid) & (kind[pairs.j] == WALL)
+    wet_inner = np.bincount(pairs.j[wet], ~surface[pairs.i[wet]], minlength=kind.size) > 0
+    return (kind == WALL) & ~wet_inner
 
 
 FREE_SURFACE = {
@@ -72,3 +89,5 @@ FREE_SURFACE = {
 }
 # Detectors that need the asymmetry vector F (the others skip computing it).
 NEEDS_ASYMMETRY = {"asymmetry", "combined", "combined-count"}
+# Detectors that need the neighbour count (the others get None).
+NEEDS_COUNT = {"neighbour-count", "combined-count"}

@@ -21,6 +21,13 @@ def pairs_on(pos, weight, re_s, re_l):
     return make_pairs(p[:, 0], p[:, 1], pos, weight, re_s * L0, re_l * L0)
 
 
+def lattice_setup(weight_name):
+    """The 2D test lattice, its pairs and reference values at the standard radii (2.1, 4.01)."""
+    pos = lattice()
+    w = WEIGHTS[weight_name]
+    return pos, pairs_on(pos, w, 2.1, 4.01), reference_values(w, 2, L0, 2.1, 4.01)
+
+
 def interior(pos, margin):
     lo, hi = pos.min(axis=0) + margin, pos.max(axis=0) - margin
     return np.all((pos >= lo) & (pos <= hi), axis=1)
@@ -58,10 +65,7 @@ def test_lambda_by_hand(dim):
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
 @pytest.mark.parametrize("gradient", sorted(ops.GRADIENTS))
 def test_gradient_exact_for_linear_fields(weight, gradient):
-    pos = lattice()
-    w = WEIGHTS[weight]
-    pairs = pairs_on(pos, w, 2.1, 4.01)
-    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    pos, pairs, ref = lattice_setup(weight)
     a = np.array([3.0, -2.0])
     field = 100.0 + pos @ a
     grad = ops.GRADIENTS[gradient](pairs, field, ref.n0, len(pos))
@@ -72,10 +76,7 @@ def test_gradient_exact_for_linear_fields(weight, gradient):
 
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
 def test_laplacian_exact_for_quadratics(weight):
-    pos = lattice()
-    w = WEIGHTS[weight]
-    pairs = pairs_on(pos, w, 2.1, 4.01)
-    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    pos, pairs, ref = lattice_setup(weight)
     field = 5 * pos[:, 0] ** 2 + 2 * pos[:, 1] ** 2 + 3 * pos[:, 0]
     lap = ops.laplacian(pairs, field, ref.n0_laplacian, ref.lam, len(pos))
     inner = interior(pos, 4.1 * L0)
@@ -85,10 +86,7 @@ def test_laplacian_exact_for_quadratics(weight):
 
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
 def test_divergence_and_number_density(weight):
-    pos = lattice()
-    w = WEIGHTS[weight]
-    pairs = pairs_on(pos, w, 2.1, 4.01)
-    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    pos, pairs, ref = lattice_setup(weight)
     u = np.column_stack([2 * pos[:, 0], -0.5 * pos[:, 1]])
     div = ops.divergence(pairs, u, ref.n0, len(pos))
     n = ops.number_density(pairs, len(pos))
@@ -98,10 +96,7 @@ def test_divergence_and_number_density(weight):
 
 
 def test_asymmetry_zero_inside_and_f0_on_flat_surface():
-    pos = lattice()
-    w = WEIGHTS["zhang-wan-2011"]
-    pairs = pairs_on(pos, w, 2.1, 4.01)
-    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    pos, pairs, ref = lattice_setup("zhang-wan-2011")
     f = ops.asymmetry(pairs, ref.n0, len(pos))
     inner = interior(pos, 2.2 * L0)
     assert np.abs(f[inner]).max() < 1e-12
@@ -112,10 +107,7 @@ def test_asymmetry_zero_inside_and_f0_on_flat_surface():
 
 
 def test_gradient_correction_restores_linear_gradient_at_a_surface():
-    pos = lattice()
-    w = WEIGHTS["zhang-wan-2011"]
-    pairs = pairs_on(pos, w, 2.1, 4.01)
-    ref = reference_values(w, 2, L0, 2.1, 4.01)
+    pos, pairs, ref = lattice_setup("zhang-wan-2011")
     a = np.array([0.0, -9810.0])
     field = pos @ a - (pos @ a).min()
     grad = ops.GRADIENTS["naive"](pairs, field, ref.n0, len(pos))
