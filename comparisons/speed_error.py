@@ -72,15 +72,17 @@ def score_runs(case_name: str, runs: list) -> list[dict]:
         experiment = resolve(case.get("reference")) if case.get("reference") else None
         scored = compare.score(runs, compare.default_references(runs, experiment))
         errors = [(m["summary"]["error"], m["summary"]["error_name"]) for m in scored["methods"].values()]
+    return [_row(run, error, name) for run, (error, name) in zip(runs, errors)]
+
+
+def _row(run, error: float, error_name: str) -> dict:
+    """One run's line of the study: method, resolution, size, wall time and its error."""
     from comparisons.compare import resolution, resolution_size  # noqa: PLC0415
-    rows = []
-    for run, (error, name) in zip(runs, errors):
-        res = resolution(run)
-        rows.append({"method": run.method, "resolution_m": resolution_size(run),
-                     "size": res.get("fluid_particles") or res.get("particles") or res.get("cells"),
-                     "wall_time_s": run.manifest.get("wall_time_s"), "error": error, "error_name": name,
-                     "path": str(run.path)})
-    return rows
+    res = resolution(run)
+    return {"method": run.method, "resolution_m": resolution_size(run),
+            "size": res.get("fluid_particles") or res.get("particles") or res.get("cells"),
+            "wall_time_s": run.manifest.get("wall_time_s"), "error": error, "error_name": error_name,
+            "path": str(run.path)}
 
 
 def pareto(rows: list[dict]) -> list[bool]:
@@ -128,15 +130,10 @@ def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, ou
         log.warning("interFoam not found: VOF left out of the speed-against-error study")
     complete = [r for r in runs if r.manifest.get("status") == "complete"]
     rows = score_runs(case_name, complete) if complete else []
-    from comparisons.compare import resolution, resolution_size  # noqa: PLC0415
     for run in runs:
         if run.manifest.get("status") != "complete":
-            res = resolution(run)
-            rows.append({"method": run.method, "resolution_m": resolution_size(run),
-                         "size": res.get("fluid_particles") or res.get("particles") or res.get("cells"),
-                         "wall_time_s": run.manifest.get("wall_time_s"), "error": float("nan"),
-                         "error_name": rows[0]["error_name"] if rows else "", "path": str(run.path),
-                         "status": f"{run.manifest.get('status')}: {run.manifest.get('error')}"})
+            rows.append(_row(run, float("nan"), rows[0]["error_name"] if rows else "")
+                        | {"status": f"{run.manifest.get('status')}: {run.manifest.get('error')}"})
     for row, front in zip(rows, pareto(rows)):
         row["pareto"] = front
     plot(rows, out / "speed_vs_error.png", f"{case_name}: wall time against error")

@@ -40,3 +40,15 @@ def test_variant_matrix_runs_and_reports_failures(tmp_path, monkeypatch):
     assert "error" in rows[1]["still"]
     text = (tmp_path / "variants.md").read_text()
     assert "5.0 % pass" in text and "fails: CaseError" in text
+
+
+def test_vs_error_keeps_a_failed_run_as_a_row(tmp_path):
+    from comparisons.speed_error import vs_error
+    # one Jacobi-preconditioned CG iteration cannot reach 1e3 times the 1e-8 tolerance:
+    # the run stops with a numerical failure, which the study must record (status, no
+    # error) and not die of
+    result = vs_error("hydrostatic", [0.0125], [], 0.05, tmp_path,
+                      overrides=["mps.pressure_solver=jacobi-cg", "mps.solver_max_iterations=1"])
+    (row,) = result["rows"]
+    assert row["status"].startswith("failed") and row["error"] != row["error"] and not row["pareto"]
+    assert "failed" in (tmp_path / "speed_vs_error.md").read_text()
