@@ -114,7 +114,8 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     ax.set_ylabel(rows[0]["error_name"] if rows else "error")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:   # a study of failed runs only has nothing to plot
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
