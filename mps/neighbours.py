@@ -39,7 +39,12 @@ def small_subset(pairs: Pairs) -> Pairs:
 
 
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
-    dx = positions[j] - positions[i]
+    # one coordinate at a time: positions[j] - positions[i] at once would hold two
+    # (M, D) temporaries beside the result (in 3D about 0.5 GB at 10 mm)
+    dx = np.empty((len(i), positions.shape[1]))
+    for d in range(positions.shape[1]):
+        column = positions[:, d]
+        np.subtract(column[j], column[i], out=dx[:, d])
     r2 = np.einsum("md,md->m", dx, dx)
     r = np.sqrt(r2)
     r2 = np.maximum(r2, 1e-12 * re_small**2)
@@ -93,4 +98,4 @@ def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):
     geometry never changes, so they are found once."""
     rigid = positions[n_fluid:]
     pairs = cKDTree(rigid).query_pairs(radius, output_type="ndarray") + n_fluid
-    return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    return pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.int32)

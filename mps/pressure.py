@@ -54,19 +54,25 @@ class CsrPattern:
 
     def __init__(self, pi, pj, n: int):
         m = len(pi)
-        rows = np.concatenate([pi, pj, np.arange(n)])
-        cols = np.concatenate([pj, pi, np.arange(n)])
+        diagonal = np.arange(n, dtype=np.int32)
+        rows = np.concatenate([pi, pj, diagonal]).astype(np.int32, copy=False)
+        cols = np.concatenate([pj, pi, diagonal]).astype(np.int32, copy=False)
         # scipy's COO -> CSR conversion with the source position (1-based) as value
         # gives the permutation in linear time (counting sort by row, then per row)
-        perm = sp.csr_matrix((np.arange(1, 2 * m + n + 1, dtype=np.float64), (rows, cols)), shape=(n, n))
+        # (int32 throughout: 2m + n stays far below 2**31 even for 3D at 5 mm)
+        perm = sp.csr_matrix((np.arange(1, 2 * m + n + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
+        del rows, cols
         perm.sort_indices()
-        self.order = perm.data.astype(np.int64) - 1
+        order = perm.data - 1
+        # both mirrors of a pair read the same value: index [offdiag, diag] directly
+        order[order >= m] -= m
+        self.order = order
         self.indices, self.indptr = perm.indices, perm.indptr
         self.n, self.m = n, m
         self.key = None
 
     def matrix(self, offdiag: np.ndarray, diag: np.ndarray) -> sp.csr_matrix:
-        values = np.concatenate([offdiag, offdiag, diag])[self.order]
+        values = np.concatenate([offdiag, diag])[self.order]
         # copies: the caller may compact the matrix in place (eliminate_zeros)
         return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
 

@@ -270,6 +270,9 @@ class MpsSolver:
             self.timings["operators"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         small = small_subset(pairs)
+        # beyond the small radius only the Laplacian weights are used: the offsets and
+        # distances of the full list are freed before the pressure matrix is built
+        pairs = pairs.laplacian_only()
         self.timings["neighbours"] += time.perf_counter() - t0
         pressure, surface, info, unknowns = self._pressure(pairs, small, dt)
         t0 = time.perf_counter()
@@ -287,7 +290,7 @@ class MpsSolver:
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
         if self._last_system is None:
-            self._last_pairs = pairs.laplacian_only()
+            self._last_pairs = pairs
         self._check(t_new)
         return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
 

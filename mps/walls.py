@@ -39,7 +39,9 @@ class _Walls:
         nonzero = pairs.w_small > 0
         self.rigid_count = (np.bincount(ri[nonzero], minlength=solver.size)
                             + np.bincount(rj[nonzero], minlength=solver.size))[solver.n_fluid:]
-        self._rigid = (ri, rj, pairs)
+        # only the Laplacian weights are needed later (in 3D the full rigid pairs are
+        # as large as the fluid's): offsets and distances are dropped
+        self._rigid = (ri, rj, pairs.laplacian_only())
 
     def pattern(self, verlet_i, pi, pj) -> CsrPattern:
         """The CSR pattern of the Laplacian system, rebuilt when the neighbour list is
@@ -61,6 +63,7 @@ class PpeWalls(_Walls):
         kind = solver.kind
         both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (pairs.w_lap > 0)
         self.rigid_lap = (ri[both_wall], rj[both_wall], pairs.w_lap[both_wall])
+        self._rigid = None
         self.n_candidates = solver.n_active
         self._lap_key = None
 
@@ -70,7 +73,7 @@ class PpeWalls(_Walls):
         # every candidate pair, w = 0 beyond the radius: the pairs (and so the CSR
         # pattern) stay fixed while the neighbour list does, and are cached with it
         if self._lap_key is not pairs.i:
-            lap = np.flatnonzero(kind[pairs.j] != DUMMY)
+            lap = np.flatnonzero(kind[pairs.j] != DUMMY).astype(np.int32)
             ri, rj, _ = self.rigid_lap
             self._lap = (lap, np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]))
             self._lap_key = pairs.i
