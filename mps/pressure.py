@@ -133,8 +133,51 @@ def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
     return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
 
 
+def sparsified(matrix, drop: float):
+    """``matrix`` with its weak couplings removed and added to the diagonal.
+
+    A coupling is weak when ``|a_ij| < drop sqrt(m_i m_j)``, ``m_i`` the largest
+    off-diagonal magnitude of row ``i`` (so the criterion is symmetric and does not
+    depend on the dimension or the number of neighbours).  Lumping the removed values
+    into the diagonal keeps the row sums, and so the action on constants; a row that
+    would keep no coupling is left whole.  The MPS Laplacian couples a particle to
+    every neighbour within ``re`` (about 50 in 2D and 300 in 3D at 4.01 l0), with
+    weights that fall to zero at ``re``: this weak outer ring costs most of a V-cycle
+    and does little for it."""
+    if drop <= 0:
+        return matrix
+    n = matrix.shape[0]
+    indptr, cols, data = matrix.indptr, matrix.indices, matrix.data
+    rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(indptr))
+    diagonal = rows == cols
+    magnitude = np.abs(data)
+    magnitude[diagonal] = 0.0
+    row_max = np.maximum.reduceat(magnitude, indptr[:-1])   # every row holds its diagonal
+    weak = ~diagonal & (magnitude < drop * np.sqrt(row_max[rows] * row_max[cols]))
+    kept_offdiag = np.bincount(rows[~diagonal & ~weak], minlength=n)
+    weak &= kept_offdiag[rows] > 0
+    extra = np.bincount(rows[weak], data[weak], minlength=n)
+    keep = ~weak
+    kept_rows = rows[keep]
+    new_indptr = np.zeros(n + 1, dtype=indptr.dtype)
+    np.cumsum(np.bincount(kept_rows, minlength=n), out=new_indptr[1:])
+    values = data[keep]
+    on_diagonal = diagonal[keep]
+    values[on_diagonal] += extra[kept_rows[on_diagonal]]
+    return sp.csr_matrix((values, cols[keep], new_indptr), shape=matrix.shape)
+
+
 class AmgCg:
     """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg), warm-started.
+
+    The hierarchy is built from :func:`sparsified` (``drop``, the case's
+    ``mps.preconditioner_drop``; 0 builds it from the matrix itself), while CG
+    iterates on the full matrix, so the solution and its tolerance are those of the
+    full system.  Measured (the same matrices solved by both, in one process, under
+    load), setup and solve per step at drop 0 and 0.25: dambreak-koshizuka-oka 2D
+    1.5 mm 77 and 51 ms (11.2 and 12.0 iterations), spheric10-roof 2D 5 mm 89 and
+    59 ms (17.7 and 17.6), thesis-surge 3D 15 mm 592 and 254 ms (14.5 and 17.2);
+    0.35 needs 16 / 27 iterations and is slower again.
 
     The hierarchy is reused for up to ``reuse`` steps (the matrix keeps its size and
     changes slowly); it is rebuilt earlier when the iteration count doubles, and
@@ -142,12 +185,17 @@ class AmgCg:
 
     name = "amg-cg"
 
-    def __init__(self, reuse: int = 8):
+    def __init__(self, reuse: int = 8, drop: float = 0.25):
         self.reuse = reuse
+        self.drop = drop
         self.ml = None
         self.age = 0
         self.base_iterations = 0
         self.rebuilds = 0
+
+    @classmethod
+    def from_config(cls, cfg) -> "AmgCg":
+        return cls(drop=cfg.preconditioner_drop)
 
     def invalidate(self) -> None:
         self.ml = None
@@ -163,7 +211,7 @@ class AmgCg:
             # correction: a symmetric V-cycle (as CG needs) at half the cost of pyamg's
             # default symmetric sweeps; measured fewer SpMV-equivalents per step here
             self.ml = pyamg.smoothed_aggregation_solver(
-                matrix, symmetry="symmetric", max_coarse=500,
+                sparsified(matrix, self.drop), symmetry="symmetric", max_coarse=500,
                 presmoother=("gauss_seidel", {"sweep": "forward"}),
                 postsmoother=("gauss_seidel", {"sweep": "backward"}))
         finally:
@@ -194,6 +242,10 @@ class _NoSetupKept:
     """A solver that keeps nothing between solves: nothing to invalidate or rebuild."""
 
     rebuilds = 0
+
+    @classmethod
+    def from_config(cls, cfg):
+        return cls()
 
     def invalidate(self) -> None:
         pass

@@ -78,7 +78,7 @@ class MpsSolver:
         self.rigid_tank = self.layout.positions[self.n_fluid:].copy()
         self.dummy_parent = self.layout.dummy_parent
         self.walls = REGISTRIES["wall_pressure"][cfg.wall_pressure](self)
-        self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver]()
+        self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver].from_config(cfg)
         # no particle in a tank of height H can physically move faster than free fall from
         # the roof plus the wall speed; 20 times that is divergence, not an impact
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))

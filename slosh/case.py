@@ -170,6 +170,7 @@ class MpsConfig:
     gradient_correction: bool = False
     solver_tolerance: float = 1.0e-8
     solver_max_iterations: int = 500
+    preconditioner_drop: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -611,6 +612,10 @@ def _validate_mps(case: Case) -> None:
         raise CaseError("mps.beta_low", m.beta_low, f"must not exceed mps.beta = {m.beta}")
     if not 1.0 < m.re_number_density <= m.re_laplacian <= 6.0:
         raise CaseError("mps.re_laplacian", m.re_laplacian, "need 1 < re_number_density <= re_laplacian <= 6 (in spacings)")
+    if not 0.0 <= m.preconditioner_drop < 1.0:
+        raise CaseError("mps.preconditioner_drop", m.preconditioner_drop,
+                        "must lie in [0, 1): couplings weaker than this fraction of the strongest (of the two rows) "
+                        "are lumped out of the amg-cg preconditioner; 0 keeps them all")
     if m.dt < 0 or m.dt_max <= 0 or m.solver_tolerance <= 0 or m.compressibility < 0:
         raise CaseError("mps.dt", m.dt, "dt >= 0 (0 = adaptive), dt_max > 0, solver_tolerance > 0, compressibility >= 0")
 

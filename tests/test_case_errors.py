@@ -78,3 +78,8 @@ def test_cli_reports_error_and_exit_code(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "mps.weight = 'gauss'" in err and "koshizuka-1996" in err
     assert not (tmp_path / "r").exists()  # refused before any work
+
+
+@pytest.mark.parametrize("value", ["-0.1", "1.0"])
+def test_preconditioner_drop_outside_range(value):
+    refused([f"mps.preconditioner_drop={value}"], r"mps\.preconditioner_drop", r"\[0, 1\)")

@@ -39,3 +39,50 @@ def test_defaults_are_mlparticle_sjtu():
     assert DEFAULTS["weight"] == "zhang-wan-2011" and DEFAULTS["gradient"] == "tanaka-masunaga-2010"
     case = load_case("hydrostatic")
     assert all(getattr(case.mps, key) == value for key, value in DEFAULTS.items())
+
+
+def _pressure_matrix():
+    """The pressure matrix of the coarse dam break after 5 steps (walls and surface in it)."""
+    import mps.step as step_module  # noqa: PLC0415
+    kept = {}
+    original = step_module.assemble_pattern
+
+    def spy(*args, **kwargs):
+        kept["matrix"] = original(*args, **kwargs)
+        return kept["matrix"]
+
+    step_module.assemble_pattern = spy
+    try:
+        solver = MpsSolver(coarse_dambreak([]))
+        for _ in range(5):
+            solver.step()
+    finally:
+        step_module.assemble_pattern = original
+    return kept["matrix"]
+
+
+def test_sparsified_preconditioner_matrix_keeps_row_sums_and_symmetry():
+    from mps.pressure import sparsified  # noqa: PLC0415
+    a = _pressure_matrix()
+    assert sparsified(a, 0.0) is a
+    f = sparsified(a, 0.25)
+    # fewer couplings (the weak outer ring of the 4.01 l0 Laplacian goes), every row keeps
+    # at least one of its own, and the lumping keeps the row sums to round-off
+    assert f.nnz < 0.6 * a.nnz
+    ones = np.ones(a.shape[0])
+    np.testing.assert_allclose(f @ ones, a @ ones, atol=1e-10 * abs(a.diagonal()).max())
+    assert abs(f - f.T).max() <= 1e-12 * abs(a.diagonal()).max()
+    coupled = np.diff(a.indptr) > 1
+    assert (np.diff(f.indptr)[coupled] > 1).all()
+
+
+@pytest.mark.parametrize("drop", ["0.0", "0.25"])
+def test_preconditioner_drop_keeps_the_solution(drop):
+    """The drop changes the preconditioner, not the system: pressures agree with the direct
+    solve to the solver tolerance (relative 1e-6 of the maximum, as above)."""
+    reference = MpsSolver(coarse_dambreak(["mps.pressure_solver='direct'"]))
+    other = MpsSolver(coarse_dambreak([f"mps.preconditioner_drop={drop}"]))
+    for _ in range(5):
+        reference.step()
+        other.step()
+    np.testing.assert_allclose(other.pressure, reference.pressure, atol=1e-6 * reference.pressure.max())
