@@ -158,11 +158,64 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_bench(method: str, case: str, resolutions, steps: int, duration: float, out: Path, overrides=()) -> dict:
+def _machine() -> str:
     import os  # noqa: PLC0415
     import platform  # noqa: PLC0415
+    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}"
+
+
+# ------------------------------------------------------------------ what each optimisation buys
+# Each entry switches one optimisation off (a case key, so that a user can do the same);
+# "baseline" is the shipped configuration.
+ABLATIONS = [
+    ("baseline", "the shipped defaults", []),
+    ("no Verlet skin", "neighbour search at every step (mps.verlet_skin = 0)", ["mps.verlet_skin=0"]),
+    ("hierarchy every step", "AMG hierarchy rebuilt at every step (mps.preconditioner_reuse = 1)",
+     ["mps.preconditioner_reuse=1"]),
+    ("full-matrix AMG", "AMG hierarchy built from the full pressure matrix (mps.preconditioner_drop = 0)",
+     ["mps.preconditioner_drop=0"]),
+    ("Jacobi CG", "CG with a diagonal preconditioner instead of AMG (mps.pressure_solver = jacobi-cg)",
+     ["mps.pressure_solver='jacobi-cg'"]),
+]
+
+
+def ablation(case: str, spacing: float, steps: int, overrides=(), repeats: int = 2) -> list[dict]:
+    """The benchmark of one resolution with each optimisation of :data:`ABLATIONS` off
+    in turn, ``repeats`` rounds in alternating order (the machine's load drifts; each
+    row keeps its fastest round).  Every run starts from the same state and runs the
+    same steps, so the ratios compare like with like."""
+    best: dict[str, dict] = {}
+    for round_ in range(repeats):
+        order = ABLATIONS if round_ % 2 == 0 else ABLATIONS[::-1]
+        for label, what, extra in order:
+            row = bench_mps(case, [spacing], steps, overrides=list(overrides) + extra)[0]
+            if label not in best or row["wall_per_step_s"] < best[label]["wall_per_step_s"]:
+                best[label] = dict(row, label=label, what=what, rounds=repeats)
+    rows = [best[label] for label, _, _ in ABLATIONS]
+    base = rows[0]["wall_per_step_s"]
+    for r in rows:
+        r["step_time_over_baseline"] = r["wall_per_step_s"] / base
+    return rows
+
+
+def ablation_markdown(rows: list[dict]) -> str:
+    r0 = rows[0]
+    lines = [f"# What each optimisation buys: MPS {r0['case']} at {r0['spacing']:g} m "
+             f"({r0['particles']['total']} particles, {r0['steps']} steps, fastest of {r0['rounds']} alternating rounds)",
+             "", "| configuration | ms/step | x baseline | neighbours | assembly | solve (setup) | PPE its | step/SpMV |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ph = r["time_per_phase_s"]
+        lines.append(f"| {r['label']}: {r['what']} | {1e3 * r['wall_per_step_s']:.1f} | {r['step_time_over_baseline']:.2f} | "
+                     f"{1e3 * ph.get('neighbours', 0):.1f} | {1e3 * ph.get('pressure_assembly', 0):.1f} | "
+                     f"{1e3 * ph.get('pressure_solve', 0):.1f} ({1e3 * ph.get('pressure_setup', 0):.1f}) | "
+                     f"{r['ppe_iterations_mean']:.1f} | {r['step_cost_in_spmv']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_bench(method: str, case: str, resolutions, steps: int, duration: float, out: Path, overrides=()) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    result = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
+    result = {"machine": _machine(),
               "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     if method in ("mps", "all"):
         result["mps"] = bench_mps(case, resolutions or [0.01, 0.005], steps, overrides=overrides)
@@ -176,9 +229,10 @@ def run_bench(method: str, case: str, resolutions, steps: int, duration: float, 
 
 # ------------------------------------------------------------------ CLI
 def add_arguments(parser) -> None:
-    parser.add_argument("target", nargs="*", metavar="[mps|vof|all|variants] [CASE]",
+    parser.add_argument("target", nargs="*", metavar="[mps|vof|all|variants|ablation] [CASE]",
                         help=f"method (default mps) and case (default {DEFAULT_CASE}); 'variants': the MPS "
-                             "variant-against-physics-check matrix")
+                             "variant-against-physics-check matrix; 'ablation': the MPS step with each "
+                             "optimisation switched off in turn (first --resolutions value, default 5 mm)")
     parser.add_argument("--resolutions", type=lambda s: [float(v) for v in s.split(",")], default=None,
                         help="comma-separated spacings / cell sizes in m (default: 0.01,0.005 for MPS)")
     parser.add_argument("--steps", type=int, default=50, help="timed MPS steps per resolution")
@@ -193,7 +247,7 @@ def add_arguments(parser) -> None:
 
 def _method_and_case(target: list[str]) -> tuple[str, str]:
     from slosh.errors import CaseError  # noqa: PLC0415
-    methods = ("mps", "vof", "all", "variants")
+    methods = ("mps", "vof", "all", "variants", "ablation")
     method = target[0] if target and target[0] in methods else "mps"
     rest = target[1:] if target and target[0] in methods else target
     if len(rest) > 1:
@@ -209,6 +263,17 @@ def main(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         rows = variants_matrix.run_matrix(out, args.duration if args.duration != 0.2 else 1.0)
         print(variants_matrix.markdown(rows, args.duration if args.duration != 0.2 else 1.0))
+        return 0
+    if args.method == "ablation":
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        spacing = (args.resolutions or [0.005])[0]
+        rows = ablation(args.case, spacing, args.steps, args.set)
+        write_json(out / "ablation.json", {"machine": _machine(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+                                           "rows": rows})
+        atomic_write_bytes(out / "ablation.md", ablation_markdown(rows).encode())
+        print(ablation_markdown(rows))
+        print(f"written: {out / 'ablation.json'}, {out / 'ablation.md'}")
         return 0
     if args.vs_error:
         from comparisons.speed_error import vs_error  # noqa: PLC0415

@@ -195,7 +195,7 @@ class AmgCg:
 
     @classmethod
     def from_config(cls, cfg) -> "AmgCg":
-        return cls(drop=cfg.preconditioner_drop)
+        return cls(reuse=cfg.preconditioner_reuse, drop=cfg.preconditioner_drop)
 
     def invalidate(self) -> None:
         self.ml = None

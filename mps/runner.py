@@ -26,7 +26,7 @@ from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_
 from .measure import Gauges, Probes
 from .output import write_frame, write_pvd
 from .particles import DUMMY
-from .step import SKIN, MpsSolver
+from .step import MpsSolver
 
 log = logging.getLogger(__name__)
 CHECKPOINT = "checkpoint.npz"
@@ -153,7 +153,11 @@ class MpsRun:
             "reference_values": {"n0": s.ref.n0, "n0_laplacian": s.ref.n0_laplacian, "lambda": s.ref.lam, "f0": s.ref.f0},
             "solver": {"pressure_solver": self.case.mps.pressure_solver, "tolerance": self.case.mps.solver_tolerance,
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
-                       "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {SKIN} l0",
+                       "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {self.case.mps.verlet_skin} l0",
+                       "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
+                                          f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
+                                          f"{self.case.mps.preconditioner_reuse} steps")
+                       if self.case.mps.pressure_solver == "amg-cg" else None,
                        "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},

@@ -32,7 +32,6 @@ from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solv
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
 from .variants import REGISTRIES
 
-SKIN = 0.3  # Verlet skin, in spacings
 
 
 @dataclass
@@ -84,7 +83,7 @@ class MpsSolver:
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))
         self.solver_rebuilds = 0
         self.pocket_particles = 0
-        self.neighbours = NeighbourList(self.n_fluid, self.re_l, SKIN * self.l0, self.rigid_tank)
+        self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank)
         self.timings = defaultdict(float)
         self.reset(0.0)
 

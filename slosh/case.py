@@ -171,6 +171,8 @@ class MpsConfig:
     solver_tolerance: float = 1.0e-8
     solver_max_iterations: int = 500
     preconditioner_drop: float = 0.25
+    preconditioner_reuse: int = 8
+    verlet_skin: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -616,6 +618,12 @@ def _validate_mps(case: Case) -> None:
         raise CaseError("mps.preconditioner_drop", m.preconditioner_drop,
                         "must lie in [0, 1): couplings weaker than this fraction of the strongest (of the two rows) "
                         "are lumped out of the amg-cg preconditioner; 0 keeps them all")
+    if m.preconditioner_reuse < 1:
+        raise CaseError("mps.preconditioner_reuse", m.preconditioner_reuse,
+                        "must be >= 1 (steps an amg-cg hierarchy is kept; 1 rebuilds it every step)")
+    if not 0.0 <= m.verlet_skin <= 2.0:
+        raise CaseError("mps.verlet_skin", m.verlet_skin,
+                        "must lie in [0, 2] spacings (0 searches neighbours every step)")
     if m.dt < 0 or m.dt_max <= 0 or m.solver_tolerance <= 0 or m.compressibility < 0:
         raise CaseError("mps.dt", m.dt, "dt >= 0 (0 = adaptive), dt_max > 0, solver_tolerance > 0, compressibility >= 0")
 

@@ -52,3 +52,26 @@ def test_vs_error_keeps_a_failed_run_as_a_row(tmp_path):
     (row,) = result["rows"]
     assert row["status"].startswith("failed") and row["error"] != row["error"] and not row["pareto"]
     assert "failed" in (tmp_path / "speed_vs_error.md").read_text()
+
+
+def test_bench_ablation_runs_every_configuration(tmp_path):
+    from comparisons.bench import ABLATIONS
+    code = main(["bench", "ablation", "hydrostatic", "--resolutions", "0.0125", "--steps", "3", "--out", str(tmp_path)])
+    assert code == 0
+    rows = json.loads((tmp_path / "ablation.json").read_text())["rows"]
+    assert [r["label"] for r in rows] == [label for label, _, _ in ABLATIONS]
+    assert rows[0]["step_time_over_baseline"] == 1.0
+    # each configuration really ran with its switch: the overrides reach the case
+    by_label = {r["label"]: r for r in rows}
+    assert "mps.verlet_skin=0" in by_label["no Verlet skin"]["overrides"]
+    assert by_label["Jacobi CG"]["variants"]["pressure_solver"] == "jacobi-cg"
+    assert "x baseline" in (tmp_path / "ablation.md").read_text()
+
+
+def test_verlet_skin_zero_searches_every_step():
+    from mps.step import MpsSolver
+    from slosh.case import load_case
+    solver = MpsSolver(load_case("hydrostatic", ["mps.spacing=0.0125", "mps.verlet_skin=0"]))
+    for _ in range(4):
+        solver.step()
+    assert solver.neighbours.builds == 5   # the first step's viscosity search, then one per step
