@@ -35,19 +35,19 @@ def small_subset(pairs: Pairs) -> Pairs:
     """The pairs within the small radius (``w_small > 0``): number density, gradient,
     divergence and surface detection only need these (about a quarter of the list)."""
     k = np.flatnonzero(pairs.w_small > 0)
-    return Pairs(pairs.i[k], pairs.j[k], pairs.dx[k], pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
+    return Pairs(pairs.i[k], pairs.j[k], np.take(pairs.dx, k, axis=0), pairs.r2[k], pairs.r[k], pairs.w_small[k],
+                 pairs.w_lap[k])
 
 
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
-    # one coordinate at a time: positions[j] - positions[i] at once would hold two
-    # (M, D) temporaries beside the result (in 3D about 0.5 GB at 10 mm)
-    dx = np.empty((len(i), positions.shape[1]))
-    for d in range(positions.shape[1]):
-        column = positions[:, d]
-        np.subtract(column[j], column[i], out=dx[:, d])
-    r2 = np.einsum("md,md->m", dx, dx)
+    # np.take gathers rows several times faster than positions[j] (see operators.rows)
+    dx = np.take(positions, j, axis=0)
+    dx -= np.take(positions, i, axis=0)
+    r2 = dx[:, 0] * dx[:, 0]
+    for d in range(1, dx.shape[1]):
+        r2 += dx[:, d] * dx[:, d]
     r = np.sqrt(r2)
-    r2 = np.maximum(r2, 1e-12 * re_small**2)
+    np.maximum(r2, 1e-12 * re_small**2, out=r2)
     # the small radius holds about a quarter of the pairs: weigh only those
     near = np.flatnonzero(r < re_small)
     w_small = np.zeros_like(r)
@@ -85,9 +85,10 @@ class NeighbourList:
             pairs = np.concatenate([pairs, np.column_stack([cross["i"], cross["j"] + self.n_fluid])])
         # sort by i for memory locality of the scatters
         order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-        # int32 indices halve the memory of the largest arrays (3D: ~170 pairs per particle)
-        self.i = np.ascontiguousarray(pairs[order, 0]).astype(np.int32)
-        self.j = np.ascontiguousarray(pairs[order, 1]).astype(np.int32)
+        # native (int64) indices: numpy converts narrower index arrays at every gather
+        # (measured: a 566,000-pair gather 1.1 ms with int64, 3.7 ms with int32)
+        self.i = np.ascontiguousarray(pairs[order, 0], dtype=np.intp)
+        self.j = np.ascontiguousarray(pairs[order, 1], dtype=np.intp)
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
         return True
@@ -98,4 +99,4 @@ def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):
     geometry never changes, so they are found once."""
     rigid = positions[n_fluid:]
     pairs = cKDTree(rigid).query_pairs(radius, output_type="ndarray") + n_fluid
-    return pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.int32)
+    return pairs[:, 0].astype(np.intp), pairs[:, 1].astype(np.intp)

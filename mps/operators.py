@@ -10,6 +10,22 @@ from __future__ import annotations
 import numpy as np
 
 
+def rows(array: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``array[index]`` for an (N, D) array: ``np.take`` along axis 0 gathers rows
+    several times faster than fancy indexing (measured 2.5 against 21 ms for 566,000
+    pairs of a 2D lattice)."""
+    return np.take(array, index, axis=0)
+
+
+def rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot product of two (M, D) arrays (a column sum: about three times
+    faster than ``einsum("md,md->m")`` for D = 2 or 3)."""
+    out = a[:, 0] * b[:, 0]
+    for d in range(1, a.shape[1]):
+        out += a[:, d] * b[:, d]
+    return out
+
+
 def scatter(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
     """``out[k] = sum(values[index == k])`` for 1-D or (M, D) values."""
     if values.ndim == 1:
@@ -26,8 +42,9 @@ def number_density(pairs, size: int, base: np.ndarray | None = None) -> np.ndarr
 
 def divergence(pairs, velocity: np.ndarray, n0: float, size: int) -> np.ndarray:
     """``<div u>_i = D/n0 sum (u_j - u_i).r_ij / |r_ij|^2 w_ij`` (2-14); symmetric in i, j."""
-    du = velocity[pairs.j] - velocity[pairs.i]
-    term = np.einsum("md,md->m", du, pairs.dx) / pairs.r2 * pairs.w_small
+    du = rows(velocity, pairs.j)
+    du -= rows(velocity, pairs.i)
+    term = rowdot(du, pairs.dx) / pairs.r2 * pairs.w_small
     dim = pairs.dx.shape[1]
     return dim / n0 * (scatter(pairs.i, term, size) + scatter(pairs.j, term, size))
 
@@ -37,7 +54,7 @@ def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: i
     """``<lap f>_i = 2D/(lambda n0) sum (f_j - f_i) w_ij`` (2-15), antisymmetric pair term.
     ``mask`` (per pair) leaves pairs out (e.g. dummy particles)."""
     w = pairs.w_lap if mask is None else pairs.w_lap * mask
-    df = field[pairs.j] - field[pairs.i]
+    df = rows(field, pairs.j) - rows(field, pairs.i) if field.ndim == 2 else field[pairs.j] - field[pairs.i]
     term = df * (w if df.ndim == 1 else w[:, None])
     dim = pairs.dx.shape[1] if dim is None else dim
     return 2 * dim / (lam * n0_laplacian) * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))

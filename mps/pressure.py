@@ -59,11 +59,12 @@ class CsrPattern:
         cols = np.concatenate([pj, pi, diagonal]).astype(np.int32, copy=False)
         # scipy's COO -> CSR conversion with the source position (1-based) as value
         # gives the permutation in linear time (counting sort by row, then per row)
-        # (int32 throughout: 2m + n stays far below 2**31 even for 3D at 5 mm)
+        # (int32 values: 2m + n stays far below 2**31 even for 3D at 5 mm; the gather
+        # order is kept as native integers, which numpy indexes with fastest)
         perm = sp.csr_matrix((np.arange(1, 2 * m + n + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
         del rows, cols
         perm.sort_indices()
-        order = perm.data - 1
+        order = perm.data.astype(np.intp) - 1
         # both mirrors of a pair read the same value: index [offdiag, diag] directly
         order[order >= m] -= m
         self.order = order

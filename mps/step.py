@@ -163,9 +163,10 @@ class MpsSolver:
         close = pairs.r < np.where(rigid_pair, self.cfg.wall_collision_distance, self.cfg.collision_distance) * self.l0
         if not close.any():
             return False
-        i, j = pairs.i[close], pairs.j[close]
-        n = pairs.dx[close] / pairs.r[close, None]
-        vn = np.einsum("md,md->m", self.velocity[j] - self.velocity[i], n)
+        k = np.flatnonzero(close)
+        i, j = pairs.i[k], pairs.j[k]
+        n = ops.rows(pairs.dx, k) / pairs.r[k, None]
+        vn = ops.rowdot(ops.rows(self.velocity, j) - ops.rows(self.velocity, i), n)
         approaching = vn < 0
         i, j, n, vn = i[approaching], j[approaching], n[approaching], vn[approaching]
         rigid = j >= self.n_fluid

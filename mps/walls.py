@@ -73,7 +73,7 @@ class PpeWalls(_Walls):
         # every candidate pair, w = 0 beyond the radius: the pairs (and so the CSR
         # pattern) stay fixed while the neighbour list does, and are cached with it
         if self._lap_key is not pairs.i:
-            lap = np.flatnonzero(kind[pairs.j] != DUMMY).astype(np.int32)
+            lap = np.flatnonzero(kind[pairs.j] != DUMMY)
             ri, rj, _ = self.rigid_lap
             self._lap = (lap, np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]))
             self._lap_key = pairs.i
@@ -118,7 +118,7 @@ class ExtrapolatedWalls(_Walls):
         near = (pairs.j >= nf) & (pairs.w_small > 0)
         i, j, w = pairs.i[near], pairs.j[near], pairs.w_small[near]
         # r_w - r_f = -dx for the pair (fluid i, rigid j)
-        head = np.einsum("md,md->m", g_eff[j - nf], -pairs.dx[near])
+        head = -ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, np.flatnonzero(near)))
         num = np.bincount(j - nf, w * (pressure[i] + s.rho * head), minlength=s.size - nf)
         den = np.bincount(j - nf, w, minlength=s.size - nf)
         rigid = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
