@@ -151,10 +151,14 @@ def markdown(result: dict) -> str:
             lines += ["", f"cost per step ~ N^{result['mps_exponent']:.2f} over these resolutions"]
     if result.get("vof"):
         lines += ["", f"## VOF (interFoam), {result['vof'][0]['case']}", "",
-                  "| cell (m) | cells | steps | sim s | wall s | wall s per sim s | processes |", "|---|---|---|---|---|---|---|"]
+                  "| cell (m) | cells | steps | sim s | wall s | cell-steps/s | wall s per sim s | processes |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in result["vof"]:
+            rate = f"{r['cell_steps_per_s']:,.0f}" if r.get("cell_steps_per_s") else "-"
             lines.append(f"| {r['cell_size']:g} | {r['cells']} | {r['steps']} | {r['simulated_time_s']:g} | "
-                         f"{r['wall_time_s']:.1f} | {r['wall_per_simulated_s']:.1f} | {r['n_processes']} |")
+                         f"{r['wall_time_s']:.1f} | {rate} | {r['wall_per_simulated_s']:.1f} | {r['n_processes']} |")
+        if result.get("vof_exponent") is not None:
+            lines += ["", f"cost per step ~ cells^{result['vof_exponent']:.2f} over these meshes"]
     return "\n".join(lines) + "\n"
 
 
@@ -222,6 +226,7 @@ def run_bench(method: str, case: str, resolutions, steps: int, duration: float, 
         result["mps_exponent"] = scaling_exponent(result["mps"])
     if method in ("vof", "all"):
         result["vof"] = bench_vof(case, resolutions or [0.02, 0.01, 0.005], duration, out)
+        result["vof_exponent"] = scaling_exponent(result["vof"], "cells")
     write_json(out / "bench.json", result)
     atomic_write_bytes(out / "bench.md", markdown(result).encode())
     return result

@@ -205,3 +205,15 @@ def test_collapse_and_crash_raise_numerical_failure_and_keep_results(tmp_path):
     with pytest.raises(NumericalFailure, match="FOAM FATAL"):
         run_case(case, tmp_path, resume=True)
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
+
+
+def test_bench_vof_writes_cells_steps_and_exponent(tmp_path):
+    code = main(["bench", "vof", "hydrostatic", "--resolutions", "0.02,0.0125", "--duration", "0.02",
+                 "--out", str(tmp_path)])
+    assert code == 0
+    result = json.loads((tmp_path / "bench.json").read_text())
+    rows = result["vof"]
+    assert [r["cell_size"] for r in rows] == [0.02, 0.0125]
+    assert rows[1]["cells"] > rows[0]["cells"] > 0 and all(r["steps"] > 0 and r["cell_steps_per_s"] > 0 for r in rows)
+    assert result["vof_exponent"] is not None
+    assert "cell-steps/s" in (tmp_path / "bench.md").read_text()
