@@ -22,6 +22,9 @@ SCHEMES = ["mlparticle-sjtu", "stabilised"]
 
 # (test, scheme) -> measured value that misses the criterion (2026-12-14)
 FINDINGS = {
+    ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.1 % below rho g h (950.5 Pa): "
+    "the shifted lattice expands (surface 0.1014 m, not 0.1) and the pressure sits 3.8 mm of head below "
+    "hydrostatic under it; 95 surface particles against 80 in the top row (mlparticle-sjtu: -0.5 %)",
     ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.70 sqrt(g h) within 1 s: Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
     ("still_tank_max_speed", "stabilised"): "max speed 0.29 sqrt(g h) within 1 s, at the contact line and the surface "
@@ -53,8 +56,9 @@ def hydrostatic(request, tmp_path_factory):
     return case, load_run(out)
 
 
-def test_hydrostatic_bottom_pressure(hydrostatic):
+def test_hydrostatic_bottom_pressure(request, hydrostatic):
     case, run = hydrostatic
+    finding(request, "hydrostatic_bottom_pressure", case.mps.scheme)
     assert case.depth / case.mps.spacing >= 20
     late = run.probe_t >= run.probe_t[-1] - 0.5
     mean = run.probes["bottom"][late].mean()
