@@ -25,9 +25,10 @@ FINDINGS = {
     ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.1 % below rho g h (950.5 Pa): "
     "the shifted lattice expands (surface 0.1014 m, not 0.1) and the pressure sits 3.8 mm of head below "
     "hydrostatic under it; 95 surface particles against 80 in the top row (mlparticle-sjtu: -0.5 %)",
-    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.70 sqrt(g h) within 1 s: Tanaka's symmetric gradient "
+    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.87 sqrt(g h) within 1 s (0.70 before the "
+    "solver changes of the second session: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
-    ("still_tank_max_speed", "stabilised"): "max speed 0.29 sqrt(g h) within 1 s, at the contact line and the surface "
+    ("still_tank_max_speed", "stabilised"): "max speed 0.42 sqrt(g h) within 1 s (0.29 before), at the contact line and the surface "
     "(inner particles 0.02 sqrt(g h))",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse)",
