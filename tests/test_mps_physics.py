@@ -24,7 +24,7 @@ SCHEMES = ["mlparticle-sjtu", "stabilised"]
 FINDINGS = {
     ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.1 % below rho g h (950.5 Pa): "
     "the shifted lattice expands (surface 0.1014 m, not 0.1) and the pressure sits 3.8 mm of head below "
-    "hydrostatic under it; 95 surface particles against 80 in the top row (mlparticle-sjtu: -0.5 %)",
+    "hydrostatic under it; 95 surface particles against 80 in the top row (mlparticle-sjtu: -0.6 %)",
     ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.87 sqrt(g h) within 1 s (0.70 before the "
     "solver changes of the second session: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
