@@ -39,20 +39,11 @@ def _spmv_seconds(matrix, repeats: int = 30) -> float:
 
 def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: int, queue) -> None:
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
-    import mps.pressure as pressure  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
     from slosh.case import load_case  # noqa: PLC0415
     try:
-        with threadpool_limits(limits=1):
+        with threadpool_limits(limits=1), step_module.last_pressure_matrix() as last:
             case = load_case(case_name, overrides)
-            last = {}
-            original = pressure.assemble_pattern
-
-            def spy(*args, **kwargs):
-                last["matrix"] = original(*args, **kwargs)
-                return last["matrix"]
-
-            step_module.assemble_pattern = spy
             solver = step_module.MpsSolver(case)
             for _ in range(warmup):
                 solver.step()

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,25 @@ from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solv
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
 from .variants import REGISTRIES
 
+
+
+@contextmanager
+def last_pressure_matrix():
+    """Keep the last pressure matrix that solvers assemble while the block runs (for
+    benchmarks and tests): yields a dict whose ``"matrix"`` is it."""
+    global assemble_pattern
+    kept = {}
+    original = assemble_pattern
+
+    def keep(*args, **kwargs):
+        kept["matrix"] = original(*args, **kwargs)
+        return kept["matrix"]
+
+    assemble_pattern = keep
+    try:
+        yield kept
+    finally:
+        assemble_pattern = original
 
 
 @dataclass

@@ -43,21 +43,11 @@ def test_defaults_are_mlparticle_sjtu():
 
 def _pressure_matrix():
     """The pressure matrix of the coarse dam break after 5 steps (walls and surface in it)."""
-    import mps.step as step_module  # noqa: PLC0415
-    kept = {}
-    original = step_module.assemble_pattern
-
-    def spy(*args, **kwargs):
-        kept["matrix"] = original(*args, **kwargs)
-        return kept["matrix"]
-
-    step_module.assemble_pattern = spy
-    try:
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
         solver = MpsSolver(coarse_dambreak([]))
         for _ in range(5):
             solver.step()
-    finally:
-        step_module.assemble_pattern = original
     return kept["matrix"]
 
 
