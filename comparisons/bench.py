@@ -153,10 +153,12 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _machine() -> str:
+def _header() -> dict:
+    """The machine and the date, at the head of every benchmark file."""
     import os  # noqa: PLC0415
     import platform  # noqa: PLC0415
-    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}"
+    return {"machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
+            "date": time.strftime("%Y-%m-%d %H:%M:%S")}
 
 
 # ------------------------------------------------------------------ what each optimisation buys
@@ -210,8 +212,7 @@ def ablation_markdown(rows: list[dict]) -> str:
 
 def run_bench(method: str, case: str, resolutions, steps: int, duration: float, out: Path, overrides=()) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    result = {"machine": _machine(),
-              "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    result = _header()
     if method in ("mps", "all"):
         result["mps"] = bench_mps(case, resolutions or [0.01, 0.005], steps, overrides=overrides)
         result["mps_exponent"] = scaling_exponent(result["mps"])
@@ -265,8 +266,7 @@ def main(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         spacing = (args.resolutions or [0.005])[0]
         rows = ablation(args.case, spacing, args.steps, args.set)
-        write_json(out / "ablation.json", {"machine": _machine(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-                                           "rows": rows})
+        write_json(out / "ablation.json", _header() | {"rows": rows})
         atomic_write_bytes(out / "ablation.md", ablation_markdown(rows).encode())
         print(ablation_markdown(rows))
         print(f"written: {out / 'ablation.json'}, {out / 'ablation.md'}")

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .operators import rowdot, rows
+
 
 @dataclass
 class Pairs:
@@ -35,17 +37,13 @@ def small_subset(pairs: Pairs) -> Pairs:
     """The pairs within the small radius (``w_small > 0``): number density, gradient,
     divergence and surface detection only need these (about a quarter of the list)."""
     k = np.flatnonzero(pairs.w_small > 0)
-    return Pairs(pairs.i[k], pairs.j[k], np.take(pairs.dx, k, axis=0), pairs.r2[k], pairs.r[k], pairs.w_small[k],
-                 pairs.w_lap[k])
+    return Pairs(pairs.i[k], pairs.j[k], rows(pairs.dx, k), pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
 
 
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
-    # np.take gathers rows several times faster than positions[j] (see operators.rows)
-    dx = np.take(positions, j, axis=0)
-    dx -= np.take(positions, i, axis=0)
-    r2 = dx[:, 0] * dx[:, 0]
-    for d in range(1, dx.shape[1]):
-        r2 += dx[:, d] * dx[:, d]
+    dx = rows(positions, j)
+    dx -= rows(positions, i)
+    r2 = rowdot(dx, dx)
     r = np.sqrt(r2)
     np.maximum(r2, 1e-12 * re_small**2, out=r2)
     # the small radius holds about a quarter of the pairs: weigh only those

@@ -11,9 +11,9 @@ import numpy as np
 
 
 def rows(array: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """``array[index]`` for an (N, D) array: ``np.take`` along axis 0 gathers rows
+    """``array[index]`` along axis 0: for an (N, D) array ``np.take`` gathers rows
     several times faster than fancy indexing (measured 2.5 against 21 ms for 566,000
-    pairs of a 2D lattice)."""
+    pairs of a 2D lattice); for a 1-D array both take the same time."""
     return np.take(array, index, axis=0)
 
 
@@ -54,7 +54,7 @@ def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: i
     """``<lap f>_i = 2D/(lambda n0) sum (f_j - f_i) w_ij`` (2-15), antisymmetric pair term.
     ``mask`` (per pair) leaves pairs out (e.g. dummy particles)."""
     w = pairs.w_lap if mask is None else pairs.w_lap * mask
-    df = rows(field, pairs.j) - rows(field, pairs.i) if field.ndim == 2 else field[pairs.j] - field[pairs.i]
+    df = rows(field, pairs.j) - rows(field, pairs.i)
     term = df * (w if df.ndim == 1 else w[:, None])
     dim = pairs.dx.shape[1] if dim is None else dim
     return 2 * dim / (lam * n0_laplacian) * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))

@@ -34,7 +34,6 @@ from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
 from .variants import REGISTRIES
 
 
-
 @contextmanager
 def last_pressure_matrix():
     """Keep the last pressure matrix that solvers assemble while the block runs (for

@@ -39,9 +39,12 @@ class _Walls:
         nonzero = pairs.w_small > 0
         self.rigid_count = (np.bincount(ri[nonzero], minlength=solver.size)
                             + np.bincount(rj[nonzero], minlength=solver.size))[solver.n_fluid:]
-        # only the Laplacian weights are needed later (in 3D the full rigid pairs are
-        # as large as the fluid's): offsets and distances are dropped
-        self._rigid = (ri, rj, pairs.laplacian_only())
+        # the rigid pairs themselves are not kept (in 3D they are as large as the
+        # fluid's): a subclass takes what its pressure equation needs of them
+        self._keep_rigid_pairs(ri, rj, pairs.w_lap)
+
+    def _keep_rigid_pairs(self, ri, rj, w_lap) -> None:
+        pass
 
     def pattern(self, verlet_i, pi, pj) -> CsrPattern:
         """The CSR pattern of the Laplacian system, rebuilt when the neighbour list is
@@ -59,13 +62,14 @@ class PpeWalls(_Walls):
 
     def __init__(self, solver):
         super().__init__(solver)
-        ri, rj, pairs = self._rigid
-        kind = solver.kind
-        both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (pairs.w_lap > 0)
-        self.rigid_lap = (ri[both_wall], rj[both_wall], pairs.w_lap[both_wall])
-        self._rigid = None
         self.n_candidates = solver.n_active
         self._lap_key = None
+
+    def _keep_rigid_pairs(self, ri, rj, w_lap) -> None:
+        # wall-wall pairs enter the one-sided Laplacian of the wall unknowns
+        kind = self.s.kind
+        both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (w_lap > 0)
+        self.rigid_lap = (ri[both_wall], rj[both_wall], w_lap[both_wall])
 
     def laplacian_system(self, pairs, surface):
         kind = self.s.kind
@@ -115,10 +119,10 @@ class ExtrapolatedWalls(_Walls):
         s = self.s
         nf = s.n_fluid
         g_eff = self._effective_gravity(t)
-        near = (pairs.j >= nf) & (pairs.w_small > 0)
+        near = np.flatnonzero((pairs.j >= nf) & (pairs.w_small > 0))
         i, j, w = pairs.i[near], pairs.j[near], pairs.w_small[near]
         # r_w - r_f = -dx for the pair (fluid i, rigid j)
-        head = -ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, np.flatnonzero(near)))
+        head = -ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, near))
         num = np.bincount(j - nf, w * (pressure[i] + s.rho * head), minlength=s.size - nf)
         den = np.bincount(j - nf, w, minlength=s.size - nf)
         rigid = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
