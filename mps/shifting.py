@@ -14,7 +14,8 @@ a little, each step, down the gradient of the particle concentration:
 ``A`` is ``mps.shifting_coefficient``, dimensionless, per step).  At the free
 surface the concentration gradient is the missing half of the kernel, not
 disorder: there only the component tangential to the surface is kept (Lind et al.
-2012), the normal being the asymmetry vector ``F``.  Wall and dummy particles
+2012), the normal being the asymmetry vector ``F``
+(:func:`mps.operators.asymmetry`).  Wall and dummy particles
 count as neighbours, so a particle is pushed off a wall it is too close to.  A
 shift is capped at ``0.2 l0`` per step.  Velocities are not re-interpolated
 (first-order shifting; the shifts are a small fraction of ``l0``).
@@ -43,8 +44,12 @@ def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid):
     shift = -coefficient * l0**2 * grad_c
     surf = surface[:n_fluid]
     if surf.any():
-        # the outward normal at the surface points against <grad C>
-        normal = -grad_c[surf] / np.maximum(np.linalg.norm(grad_c[surf], axis=1, keepdims=True), 1e-30)
+        # the outward normal is the asymmetry vector F (1/r weighted).  Not <grad C>
+        # (1/r^2 weighted) itself: the shift is parallel to it, so projecting it out
+        # left surface particles no shift at all (measured before 2026-12-14: three
+        # surface particles at a wall clumped to 0.14 l0 in a still tank)
+        f = ops.asymmetry(pairs, n0, size)[:n_fluid][surf]
+        normal = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-30)
         s = shift[surf]
         shift[surf] = s - np.einsum("md,md->m", s, normal)[:, None] * normal
     length = np.linalg.norm(shift, axis=1, keepdims=True)

@@ -40,16 +40,22 @@ SCHEMES = {
     # (exact for linear pressure at the free surface, where Tanaka's form gives half
     # the hydrostatic force), Lind's shifting against the square lattice's shear
     # instability, and the neighbour-count surface test of Tanaka & Masunaga against
-    # compressed particles in thin sheets.  Measured against mlparticle-sjtu at 20
-    # particles over the depth (2026-12-14): free-sloshing period -1.5 % against
-    # -12 %, decay time 7 s against 1.2 s; still-tank max speed 0.29 against 0.70
-    # sqrt(g h); both complete spheric10-lateral-water at 10 mm.
+    # compressed particles in thin sheets, at Courant number 0.2 (method.md: 0.1-0.2).
+    # Measured against mlparticle-sjtu at 20 particles over the depth (2026-12-14):
+    # free-sloshing period -1.0 % against -12 %, decay time 15 s against 1.2 s;
+    # still-tank max speed 0.18 against 0.87 sqrt(g h); both complete
+    # spheric10-lateral-water at 10 mm.  Courant 0.2 against 0.1: 7,377 steps against
+    # 11,865 for those 6 s (dt is capped at dt_max = 1 ms), 104 s against 141 s of wall
+    # time, and the checks changed little (still tank 0.18 against 0.21, sloshing
+    # period -1.0 % against -1.3 %, dam-break front 18 % against 20 %); mlparticle-sjtu
+    # keeps 0.1: at 0.2 its still tank reached 4.7 sqrt(g h).
     "stabilised": {
         "gradient": "koshizuka-1998",
         "gradient_correction": True,
         "shifting": "lind-2012",
         "shifting_coefficient": 0.2,
         "free_surface": "combined-count",
+        "courant": 0.2,
     },
 }
 

@@ -117,3 +117,24 @@ def test_gradient_correction_restores_linear_gradient_at_a_surface():
     # of Khayyer & Gotoh makes it exact for a linear field (1e-9: round-off)
     assert np.all(np.abs(grad[top][:, 1] - a[1]) > 0.2 * abs(a[1]))
     np.testing.assert_allclose(corrected[top], np.broadcast_to(a, corrected[top].shape), rtol=1e-9, atol=1e-6)
+
+
+def test_shifting_moves_a_surface_particle_along_the_surface():
+    from mps.shifting import shift_lind_2012
+    pos = lattice()
+    top = pos[:, 1] == pos[:, 1].max()
+    k = int(np.flatnonzero(top & (np.abs(pos[:, 0] - pos[:, 0].mean()) < 0.5 * L0))[0])
+    pos[k, 0] += 0.3 * L0                      # crowds its right-hand neighbour on the surface
+    w = WEIGHTS["zhang-wan-2011"]
+    pairs, ref = pairs_on(pos, w, 2.1, 4.01), reference_values(w, 2, L0, 2.1, 4.01)
+    shift = shift_lind_2012(pairs, top, ref.n0, L0, 0.2, len(pos), len(pos))
+    normal = ops.asymmetry(pairs, ref.n0, len(pos))[k]
+    normal /= np.linalg.norm(normal)
+    # Lind et al. (2012): at the surface only the tangential part of the shift is kept,
+    # and it must move the particle back towards its empty site (a shift projected on
+    # its own direction would be zero: the bug this test guards against)
+    assert abs(shift[k] @ normal) < 1e-12 * L0
+    assert shift[k, 0] < -0.01 * L0, f"shift {shift[k] / L0} l0"
+    # an undisturbed surface particle far from the disturbance is not moved
+    far = int(np.flatnonzero(top)[2])
+    assert np.linalg.norm(shift[far]) < 1e-12 * L0

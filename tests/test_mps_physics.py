@@ -22,17 +22,21 @@ SCHEMES = ["mlparticle-sjtu", "stabilised"]
 
 # (test, scheme) -> measured value that misses the issue's criterion (2026-12-14)
 FINDINGS = {
-    ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.1 % below rho g h (950.5 Pa): "
-    "the shifted lattice expands (surface 0.1014 m, not 0.1) and the pressure sits 3.8 mm of head below "
-    "hydrostatic under it; 95 surface particles against 80 in the top row (mlparticle-sjtu: -0.6 %)",
+    ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.3 % below rho g h (949 Pa): "
+    "the shifted lattice expands (measured with the first shifting: surface 0.1014 m, not 0.1, the pressure "
+    "3.8 mm of head below hydrostatic under it, 95 surface particles against 80 in the top row) "
+    "(mlparticle-sjtu: -0.6 %)",
     ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.87 sqrt(g h) within 1 s (0.70 before the "
     "solver changes of the second session: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
-    ("still_tank_max_speed", "stabilised"): "max speed 0.42 sqrt(g h) within 1 s (0.29 before), at the contact line and the surface "
-    "(inner particles 0.02 sqrt(g h))",
+    ("still_tank_max_speed", "stabilised"): "max speed 0.18 sqrt(g h) within 1 s (0.42 before the surface "
+    "shifting was mended, 2026-12-14): the fluid particle in each top corner, against the wall, is pushed "
+    "off the wall by the wall particles' pressure while the shifting holds it in place, so its velocity "
+    "grows without the particle moving; 99 % of the particles stay below 0.06 sqrt(g h)",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse)",
-    ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2",
+    ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2 "
+    "(14 % for 2 <= t sqrt(2g/a) < 3)",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 12 % short of the linear period "
     "and the wave decays in 1.2 s",
 }
@@ -128,7 +132,7 @@ def test_dambreak_front_regression_guard(surge_front):
     # Not the issue's 10 % (see the findings): a regression guard.  Measured on
     # 2026-12-14: the schemes lead both digitisations of Martin & Moyce by at most 20 %
     # (mlparticle-sjtu) and 18 % (stabilised) at t sqrt(2g/a) ~ 1.2, and by at most
-    # 11 % and 13 % for 2 <= t sqrt(2g/a) < 3 (front = foremost centre + l0 / 2).
+    # 11 % and 14 % for 2 <= t sqrt(2g/a) < 3 (front = foremost centre + l0 / 2).
     # 22 % / 15 % leave room for the two digitisations' own spread (up to 0.09 a).
     assert np.abs(err).max() < 0.22, f"relative front errors {np.round(err, 3)}"
     late = _front_errors(surge_front, (2.0, 3.0))
@@ -190,7 +194,7 @@ def test_free_sloshing_starts_at_the_case_amplitude(free_sloshing):
 def test_free_sloshing_period_regression_guard(free_sloshing):
     scheme, period, closed, decay, _ = free_sloshing
     # A regression guard for both schemes.  Measured on 2026-12-14: -12 %, decay 1.2 s
-    # (mlparticle-sjtu) and -1.5 %, decay 7 s (stabilised); 15 % and a decay longer
+    # (mlparticle-sjtu) and -1.0 %, decay 15 s (stabilised); 15 % and a decay longer
     # than one period guard against a scheme that stops oscillating altogether.
     assert abs(period / closed - 1) < 0.15, f"period {period:.4f} s vs closed form {closed:.4f} s"
     assert decay > closed, f"the wave decays in {decay:.2f} s: the scheme is far too dissipative"
