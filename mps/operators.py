@@ -101,7 +101,7 @@ def gradient_tanaka_masunaga_2010(pairs, pressure: np.ndarray, n0: float, size: 
     return dim / n0 * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
 
 
-def correction_matrix(pairs, n0: float, size: int) -> np.ndarray:
+def correction_matrix(pairs, n0: float, size: int, rows_needed: int | None = None) -> np.ndarray:
     """Inverse of ``C_i = D/n0 sum w_ij r_ij (x) r_ij / |r_ij|^2`` (Khayyer & Gotoh 2011,
     J. Comput. Phys. 230): multiplying a gradient by it makes the gradient exact for
     linear fields also where the kernel is truncated (free surface, walls).  Rows
@@ -110,14 +110,50 @@ def correction_matrix(pairs, n0: float, size: int) -> np.ndarray:
     ``MIN_EIGENVALUE``, so that the correction amplifies a gradient at most 1 /
     ``MIN_EIGENVALUE`` times (a splash particle with two neighbours in a line would
     otherwise have its gradient multiplied without bound: measured, a run diverging
-    within 1 s of free sloshing)."""
+    within 1 s of free sloshing).  Returns the first ``rows_needed`` rows (all by
+    default).  In 2D the floored inverse has a closed form (:func:`_floored_inverse_2d`,
+    measured 7 times faster than ``eigh`` on 24,000 particles); in 3D it is ``eigh``."""
     dim = pairs.dx.shape[1]
+    rows_needed = size if rows_needed is None else rows_needed
+    # the unique components of the symmetric outer product only (3 in 2D, 6 in 3D)
+    upper = [(a, b) for a in range(dim) for b in range(a, dim)]
     e = pairs.dx / pairs.r[:, None]
-    outer = (e[:, :, None] * e[:, None, :]).reshape(-1, dim * dim) * pairs.w_small[:, None]
-    c = dim / n0 * (scatter(pairs.i, outer, size) + scatter(pairs.j, outer, size)).reshape(size, dim, dim)
+    comp = {}
+    for a, b in upper:
+        term = e[:, a] * e[:, b] * pairs.w_small
+        comp[a, b] = dim / n0 * (np.bincount(pairs.i, term, minlength=size)[:rows_needed]
+                                 + np.bincount(pairs.j, term, minlength=size)[:rows_needed])
+    if dim == 2:
+        return _floored_inverse_2d(comp[0, 0], comp[0, 1], comp[1, 1])
+    c = np.empty((rows_needed, dim, dim))
+    for a, b in upper:
+        c[:, a, b] = c[:, b, a] = comp[a, b]
+    return floored_inverse_eigh(c)
+
+
+def floored_inverse_eigh(c: np.ndarray) -> np.ndarray:
+    """``V diag(1 / max(lambda, MIN_EIGENVALUE)) V^T`` of symmetric (N, D, D) matrices."""
     lam, vec = np.linalg.eigh(c)
     lam = np.maximum(lam, MIN_EIGENVALUE)
     return np.einsum("nik,nk,njk->nij", vec, 1.0 / lam, vec)
+
+
+def _floored_inverse_2d(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """:func:`floored_inverse_eigh` of ``[[a, b], [b, c]]`` in closed form.  With the
+    eigenvalues ``l1 >= l2`` and ``P1 = (C - l2 I) / (l1 - l2)`` the projector on the
+    first eigenvector, the floored inverse is ``I / m2 + (1/m1 - 1/m2) P1`` (``mk`` the
+    floored ``lk``); for equal eigenvalues ``C - l2 I`` vanishes and so does the term."""
+    mean = 0.5 * (a + c)
+    half = np.sqrt((0.5 * (a - c)) ** 2 + b * b)
+    l1, l2 = mean + half, mean - half
+    m1, m2 = np.maximum(l1, MIN_EIGENVALUE), np.maximum(l2, MIN_EIGENVALUE)
+    split = half > 1e-12 * np.maximum(np.abs(mean), 1e-300)
+    coef = np.where(split, (1.0 / m1 - 1.0 / m2) / np.where(split, 2.0 * half, 1.0), 0.0)
+    out = np.empty((a.size, 2, 2))
+    out[:, 0, 0] = 1.0 / m2 + coef * (a - l2)
+    out[:, 1, 1] = 1.0 / m2 + coef * (c - l2)
+    out[:, 0, 1] = out[:, 1, 0] = coef * b
+    return out
 
 
 MIN_EIGENVALUE = 0.2

@@ -32,12 +32,13 @@ from . import operators as ops
 MAX_SHIFT = 0.2  # in spacings, per step
 
 
-def shift_none(pairs, surface, n0, l0, coefficient, size, n_fluid):
+def shift_none(pairs, surface, n0, l0, coefficient, size, n_fluid, asymmetry=None):
     return None
 
 
-def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid):
-    """Shift vectors of the fluid particles (``(n_fluid, D)``)."""
+def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid, asymmetry=None):
+    """Shift vectors of the fluid particles (``(n_fluid, D)``).  ``asymmetry``: the
+    vector ``F`` of every particle when the step has it already (surface detection)."""
     dim = pairs.dx.shape[1]
     e = pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
     grad_c = dim / n0 * (ops.scatter(pairs.i, e, size) - ops.scatter(pairs.j, e, size))[:n_fluid]
@@ -48,7 +49,7 @@ def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid):
         # (1/r^2 weighted) itself: the shift is parallel to it, so projecting it out
         # left surface particles no shift at all (measured before 2026-12-14: three
         # surface particles at a wall clumped to 0.14 l0 in a still tank)
-        f = ops.asymmetry(pairs, n0, size)[:n_fluid][surf]
+        f = (ops.asymmetry(pairs, n0, size) if asymmetry is None else asymmetry)[:n_fluid][surf]
         normal = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-30)
         s = shift[surf]
         shift[surf] = s - np.einsum("md,md->m", s, normal)[:, None] * normal

@@ -201,7 +201,10 @@ class MpsSolver:
     def _pressure(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:
         t0 = time.perf_counter()
         n_star = ops.number_density(small, self.size, self.walls.rigid_n)
-        asym = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else np.zeros((self.size, self.dim))
+        asym = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else None
+        self._asymmetry = asym                # the shifting's surface normal reuses it
+        if asym is None:
+            asym = np.zeros((self.size, self.dim))
         active = slice(0, self.n_active)
         fluid_pairs = small.j < self.n_fluid
         n_fluid = ops.scatter(small.i[fluid_pairs], small.w_small[fluid_pairs], self.size) + \
@@ -297,11 +300,12 @@ class MpsSolver:
         t0 = time.perf_counter()
         grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]
         if self.cfg.gradient_correction:
-            grad = np.einsum("nij,nj->ni", ops.correction_matrix(small, self.ref.n0, self.size)[:nf], grad)
+            grad = np.einsum("nij,nj->ni", ops.correction_matrix(small, self.ref.n0, self.size, nf), grad)
         correction = -dt / self.rho * grad
         self.velocity[:nf] += correction
         self.position[:nf] += dt * correction
-        shift = self.shift(small, surface, self.ref.n0, self.l0, self.cfg.shifting_coefficient, self.size, nf)
+        shift = self.shift(small, surface, self.ref.n0, self.l0, self.cfg.shifting_coefficient, self.size, nf,
+                           asymmetry=self._asymmetry)
         if shift is not None:
             self.position[:nf] += shift
         self.timings["operators"] += time.perf_counter() - t0

@@ -138,3 +138,29 @@ def test_shifting_moves_a_surface_particle_along_the_surface():
     # an undisturbed surface particle far from the disturbance is not moved
     far = int(np.flatnonzero(top)[2])
     assert np.linalg.norm(shift[far]) < 1e-12 * L0
+
+
+def test_closed_form_2d_correction_equals_eigh():
+    # random symmetric 2x2 matrices: well conditioned, near singular (floored), equal
+    # eigenvalues (the lattice's identity), and one negative eigenvalue
+    rng = np.random.default_rng(1)
+    m = rng.standard_normal((500, 2, 2)) * 0.6
+    c = np.einsum("nij,nkj->nik", m, m)
+    c[:5] = np.eye(2)
+    c[5:10] = np.eye(2) * 0.1
+    c[10] = [[0.5, 0.7], [0.7, 0.5]]
+    expected = ops.floored_inverse_eigh(c)
+    got = ops._floored_inverse_2d(c[:, 0, 0], c[:, 0, 1], c[:, 1, 1])
+    # both are the same formula; 1e-9 of the largest entry (at most 1 / MIN_EIGENVALUE)
+    # covers the round-off of eigh against the closed form near equal eigenvalues
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 / ops.MIN_EIGENVALUE)
+
+
+def test_correction_matrix_is_identity_inside_a_3d_lattice():
+    pos = lattice(n=9, dim=3)
+    w = WEIGHTS["zhang-wan-2011"]
+    pairs, ref = pairs_on(pos, w, 2.1, 4.01), reference_values(w, 3, L0, 2.1, 4.01)
+    inv = ops.correction_matrix(pairs, ref.n0, len(pos))
+    inner = interior(pos, 2.2 * L0)
+    # n0 is the lattice's own sum, so C = I exactly inside (1e-12: round-off)
+    np.testing.assert_allclose(inv[inner], np.broadcast_to(np.eye(3), inv[inner].shape), atol=1e-12)

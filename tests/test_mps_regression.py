@@ -5,13 +5,15 @@ The stored file was written by this module (``python tests/test_mps_regression.p
 --write``) and says which commit wrote it.  An optimisation that is meant to leave
 results unchanged (reordering sums, caching patterns, a different CSR build) must pass
 as it is; a change of the physics (a new default, a new layout) rewrites the file in
-the same commit and says so in the message.
+the same commit and says so in the message.  ``--write stabilised`` writes one
+scheme's file only.
 """
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -20,7 +22,9 @@ from mps.measure import Gauges, Probes  # noqa: E402
 from mps.step import MpsSolver  # noqa: E402
 from slosh.case import load_case  # noqa: E402
 
-DATA = Path(__file__).parent / "data" / "mps-200-steps.csv"
+# the default scheme's history, and the stabilised scheme's (shifting, gradient correction)
+DATA = {"mlparticle-sjtu": Path(__file__).parent / "data" / "mps-200-steps.csv",
+        "stabilised": Path(__file__).parent / "data" / "mps-200-steps-stabilised.csv"}
 # spheric10-lateral-water at 11.5 mm (8 particles over the depth) with a fixed step: the
 # roll moves every wall, so every phase of the step (walls, neighbours, operators,
 # assembly, solve, collisions) enters the pressures
@@ -28,8 +32,8 @@ OVERRIDES = ["mps.spacing=0.0115", "mps.dt=0.0005", "run.frame_interval=0"]
 STEPS = 200
 
 
-def history() -> tuple[list[str], np.ndarray]:
-    solver = MpsSolver(load_case("spheric10-lateral-water", OVERRIDES))
+def history(scheme: str) -> tuple[list[str], np.ndarray]:
+    solver = MpsSolver(load_case("spheric10-lateral-water", [*OVERRIDES, f"mps.scheme={scheme}"]))
     probes, gauges = Probes(solver), Gauges(solver)
     rows = []
     for _ in range(STEPS):
@@ -42,10 +46,11 @@ def history() -> tuple[list[str], np.ndarray]:
     return ["t", *probes.names, "wall_sum", "max", *gauges.names], np.array(rows)
 
 
-def test_200_step_history_unchanged():
-    names, now = history()
-    header = [line for line in DATA.read_text().splitlines() if not line.startswith("#")][0].split(",")
-    stored = np.loadtxt(DATA, delimiter=",", skiprows=2)
+@pytest.mark.parametrize("scheme", sorted(DATA))
+def test_200_step_history_unchanged(scheme):
+    names, now = history(scheme)
+    header = [line for line in DATA[scheme].read_text().splitlines() if not line.startswith("#")][0].split(",")
+    stored = np.loadtxt(DATA[scheme], delimiter=",", skiprows=2)
     assert header == names and stored.shape == now.shape
     np.testing.assert_array_equal(now[:, 0], stored[:, 0])          # fixed step: the same times
     last_pressure = names.index("max")
@@ -63,16 +68,17 @@ def test_200_step_history_unchanged():
     assert np.abs(now[:, gauge] - stored[:, gauge]).max() < 1e-6, "gauge heights moved"
 
 
-def write() -> None:
-    names, rows = history()
+def write(scheme: str) -> None:
+    names, rows = history(scheme)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    head = (f"# {STEPS} MPS steps of spheric10-lateral-water with {' '.join(OVERRIDES)}; probe pressures (Pa) "
+    head = (f"# {STEPS} MPS steps of spheric10-lateral-water with {' '.join(OVERRIDES)} mps.scheme={scheme}; probe pressures (Pa) "
             f"and gauge heights (m) after each step; written by tests/test_mps_regression.py --write on the "
             f"tree of commit {commit or 'unknown'} (plus the working changes it carried)\n")
-    DATA.write_text(head + ",".join(names) + "\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n")
+    DATA[scheme].write_text(head + ",".join(names) + "\n" + "\n".join(",".join(f"{v:.17g}" for v in r) for r in rows) + "\n")
 
 
 if __name__ == "__main__":
     if "--write" in sys.argv:
-        write()
-        print(f"written: {DATA}")
+        for name in [a for a in sys.argv[1:] if a in DATA] or sorted(DATA):
+            write(name)
+            print(f"written: {DATA[name]}")
