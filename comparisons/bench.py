@@ -113,13 +113,32 @@ def bench_vof(case: str, resolutions: list[float], duration: float, out: Path) -
     return rows
 
 
-def scaling_exponent(rows: list[dict], size_key: str = "particles") -> float | None:
-    """Slope of log(wall per step) against log(size) over the resolutions."""
+def scaling_exponent(rows: list[dict], size_key: str = "particles", cost_key: str | None = None) -> float | None:
+    """Slope of log(wall per step), or of log(``cost_key``), against log(size) over the
+    resolutions."""
     if len(rows) < 2:
         return None
     n = [r[size_key]["total"] if isinstance(r[size_key], dict) else r[size_key] for r in rows]
-    cost = [r.get("wall_per_step_s") or r["wall_time_s"] / max(r["steps"], 1) for r in rows]
+    if cost_key:
+        cost = [r[cost_key] for r in rows]
+    else:
+        cost = [r.get("wall_per_step_s") or r["wall_time_s"] / max(r["steps"], 1) for r in rows]
     return float(np.polyfit(np.log(n), np.log(cost), 1)[0])
+
+
+def mps_scaling(rows: list[dict]) -> dict:
+    """The step cost's exponent against all particles, and what lies behind it: against
+    the fluid particles (the dummy particles, nearly free, are a larger share of a
+    coarse layout), against the pressure matrix's non-zeros (the pairs, which grow
+    faster than the particles while the share of particles near a wall or the surface,
+    with truncated kernels, falls), and the exponent of one sparse matrix-vector
+    product alone (memory bandwidth once the matrix outgrows the caches)."""
+    fluid = [dict(r, fluid_particles=r["particles"]["fluid"]) for r in rows]
+    return {"mps_exponent": scaling_exponent(rows),
+            "mps_exponent_vs_fluid": scaling_exponent(fluid, "fluid_particles"),
+            "mps_exponent_vs_nnz": scaling_exponent(rows, "matrix_nnz"),
+            "spmv_exponent": scaling_exponent(rows, cost_key="spmv_s"),
+            "nnz_per_unknown": [r["matrix_nnz"] / r["pressure_unknowns_max"] for r in rows]}
 
 
 def markdown(result: dict) -> str:
@@ -140,6 +159,11 @@ def markdown(result: dict) -> str:
                 f"{r['step_cost_in_spmv']:.0f} | {r['peak_memory_mb']:.0f} | {r['bytes_per_particle']:.0f} |")
         if result.get("mps_exponent") is not None:
             lines += ["", f"cost per step ~ N^{result['mps_exponent']:.2f} over these resolutions"]
+        if result.get("mps_exponent_vs_nnz") is not None:
+            per_row = ", ".join(f"{v:.1f}" for v in result["nnz_per_unknown"])
+            lines += [f"cost per step ~ N_fluid^{result['mps_exponent_vs_fluid']:.2f} against the fluid particles",
+                      f"cost per step ~ nnz^{result['mps_exponent_vs_nnz']:.2f} against the pressure matrix's "
+                      f"non-zeros (per row: {per_row}); one SpMV alone ~ N^{result['spmv_exponent']:.2f}"]
     if result.get("vof"):
         lines += ["", f"## VOF (interFoam), {result['vof'][0]['case']}", "",
                   "| cell (m) | cells | steps | sim s | wall s | cell-steps/s | wall s per sim s | processes |",
@@ -215,7 +239,7 @@ def run_bench(method: str, case: str, resolutions, steps: int, duration: float, 
     result = _header()
     if method in ("mps", "all"):
         result["mps"] = bench_mps(case, resolutions or [0.01, 0.005], steps, overrides=overrides)
-        result["mps_exponent"] = scaling_exponent(result["mps"])
+        result.update(mps_scaling(result["mps"]))
     if method in ("vof", "all"):
         result["vof"] = bench_vof(case, resolutions or [0.02, 0.01, 0.005], duration, out)
         result["vof_exponent"] = scaling_exponent(result["vof"], "cells")

@@ -16,7 +16,11 @@ def test_bench_mps_writes_its_figures(tmp_path, capsys):
         assert r["particle_steps_per_s"] > 0 and r["peak_memory_mb"] > 0 and r["step_cost_in_spmv"] > 0
         assert {"neighbours", "operators", "pressure_assembly", "pressure_solve"} <= set(r["time_per_phase_s"])
     assert result["mps_exponent"] is not None
+    assert result["mps_exponent_vs_fluid"] is not None
+    assert result["mps_exponent_vs_nnz"] is not None and result["spmv_exponent"] is not None
+    assert all(n > 1 for n in result["nnz_per_unknown"])
     assert "particle-steps/s" in (tmp_path / "bench.md").read_text()
+    assert "one SpMV alone" in (tmp_path / "bench.md").read_text()
 
 
 def test_bench_vs_error_writes_plot_and_table(tmp_path):
