@@ -76,3 +76,18 @@ def test_preconditioner_drop_keeps_the_solution(drop):
         reference.step()
         other.step()
     np.testing.assert_allclose(other.pressure, reference.pressure, atol=1e-6 * reference.pressure.max())
+
+
+def test_unanchored_finds_pockets_without_a_surface_neighbour():
+    from mps.pressure import CsrPattern, assemble_pattern, unanchored
+    # particles 0-1-2 in a chain with 2 on the free surface; 3-4-5 a closed pocket; 6 alone
+    pi = np.array([0, 1, 3, 4, 3])
+    pj = np.array([1, 2, 4, 5, 5])
+    w = np.ones(5)
+    unknown = np.array([True, True, False, True, True, True, True])
+    matrix = assemble_pattern(CsrPattern(pi, pj, 7), pi, pj, w, unknown, 0.0, 1.0)
+    # the pocket's block (and the lone unknown's zero row) is singular: only those
+    np.testing.assert_array_equal(unanchored(matrix, unknown), [False, False, False, True, True, True, True])
+    # with compressibility (a positive diagonal term) every block is anchored
+    matrix = assemble_pattern(CsrPattern(pi, pj, 7), pi, pj, w, unknown, 1e-3, 1.0)
+    assert not unanchored(matrix, unknown).any()
