@@ -24,7 +24,8 @@ SCHEMES = ["mlparticle-sjtu", "stabilised"]
 FINDINGS = {
     ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.3 % below rho g h (949 Pa): "
     "the shifted lattice expands (measured with the first shifting: surface 0.1014 m, not 0.1, the pressure "
-    "3.8 mm of head below hydrostatic under it, 95 surface particles against 80 in the top row) "
+    "3.8 mm of head below hydrostatic under it, 95 surface particles against 80 in the top row); "
+    "-1.7 % at 2.5 mm (40 particles over the depth): the error halves with the spacing "
     "(mlparticle-sjtu: -0.6 %)",
     ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.87 sqrt(g h) within 1 s (0.70 before the "
     "solver changes of the second session: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
