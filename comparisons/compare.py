@@ -77,12 +77,16 @@ def case_dict(run: RunResult) -> dict:
 
 
 def excitation_period(case: dict) -> float | None:
-    """The forcing period (s): the motion's, the longest component's, else None."""
+    """The forcing period (s): the motion's, the longest component's, a table's
+    (:func:`slosh.motion.table_period`, unless the case gives ``motion.period``), else None."""
     motion = case.get("motion", {})
     if motion.get("kind") in ("surge", "sway", "heave", "roll", "pitch"):
         return motion.get("period")
     if motion.get("kind") == "combined" and motion.get("components"):
         return max(c["period"] for c in motion["components"])
+    if motion.get("kind") == "table" and motion.get("file"):
+        from slosh.motion import table_period  # noqa: PLC0415
+        return motion.get("period") or table_period(motion["file"])
     return None
 
 

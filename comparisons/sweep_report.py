@@ -57,13 +57,19 @@ def still_depth(case: dict) -> float:
 
 def excitation_period(case: dict, duration: float) -> float:
     """The excitation period (s): the motion's, the first component's for a combined
-    motion, else the record length (one 'cycle')."""
+    motion, a table's (:func:`slosh.motion.table_period`), else the record length
+    (one 'cycle')."""
     motion = case.get("motion", {})
     if motion.get("period"):
         return float(motion["period"])
     comps = motion.get("components") or []
     if comps:
         return float(comps[0]["period"])
+    if motion.get("kind") == "table" and motion.get("file"):
+        from slosh.motion import table_period  # noqa: PLC0415
+        period = table_period(motion["file"])
+        if period:
+            return period
     return float(duration)
 
 

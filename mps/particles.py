@@ -137,4 +137,7 @@ def wall_speed_bound(case) -> float:
     for c in comps:
         omega = 2 * math.pi / c.period
         total += abs(c.amplitude) * omega * (lever if c.kind in ("roll", "pitch") else 1.0)
+    if m.kind == "table":
+        from slosh.motion import table_rate_bounds  # noqa: PLC0415
+        total += sum(rate * (lever if dof in ("roll", "pitch") else 1.0) for dof, rate in table_rate_bounds(m.file).items())
     return total

@@ -25,21 +25,68 @@ DOFS = ("surge", "heave", "sway", "roll", "pitch")
 
 
 def read_motion_table(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a tabulated motion; refuse unknown columns and unsorted times."""
+    """Read a tabulated motion; refuse unknown columns and unsorted times.
+
+    CSV with a header row ``t,<dof>,...`` (``dof`` one of :data:`DOFS`: metres for
+    surge, heave and sway, radians for roll and pitch); a column ``roll_deg`` or
+    ``pitch_deg`` is in degrees and converted.  Lines starting with ``#`` before the
+    header (a data file's source notes) are skipped."""
     path = Path(path)
+    skip = 0
     with open(path) as fh:
-        header = [h.strip() for h in fh.readline().split(",")]
+        line = fh.readline()
+        while line.startswith("#"):
+            skip += 1
+            line = fh.readline()
+    header = [h.strip() for h in line.split(",")]
     if not header or header[0] != "t":
         raise CaseError("motion.file", str(path), "the first header column must be 't'")
-    unknown = [h for h in header[1:] if h not in DOFS]
+    names = [h[:-4] if h in DEGREE_COLUMNS else h for h in header]
+    unknown = [h for h, n in zip(header[1:], names[1:]) if n not in DOFS]
     if unknown:
-        raise CaseError("motion.file", str(path), f"unknown columns {unknown}; allowed: {', '.join(DOFS)}")
-    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        raise CaseError("motion.file", str(path), f"unknown columns {unknown}; allowed: {', '.join(DOFS)}, "
+                        f"{', '.join(sorted(DEGREE_COLUMNS))}")
+    values = np.loadtxt(path, delimiter=",", skiprows=skip + 1, ndmin=2)
     if values.shape[0] < 4 or values.shape[1] != len(header):
         raise CaseError("motion.file", str(path), f"need >= 4 rows of {len(header)} numbers")
     if np.any(np.diff(values[:, 0]) <= 0):
         raise CaseError("motion.file", str(path), "times in column 't' must be strictly increasing (the table is unsorted)")
-    return {name: values[:, k] for k, name in enumerate(header)}
+    return {name: np.radians(values[:, k]) if h in DEGREE_COLUMNS else values[:, k]
+            for k, (h, name) in enumerate(zip(header, names))}
+
+
+DEGREE_COLUMNS = {"roll_deg", "pitch_deg"}
+
+
+def table_rate_bounds(path: str | Path) -> dict[str, float]:
+    """Largest absolute rate of each degree of freedom of a tabulated motion (m/s or
+    rad/s), from the cubic spline that :class:`TankMotion` moves the tank with, sampled
+    at four points per table interval."""
+    from scipy.interpolate import CubicSpline  # noqa: PLC0415
+    table = read_motion_table(path)
+    t = table["t"]
+    fine = np.linspace(t[0], t[-1], 4 * t.size)
+    return {k: float(np.abs(CubicSpline(t, v)(fine, 1)).max()) for k, v in table.items() if k != "t"}
+
+
+def table_period(path: str | Path) -> float | None:
+    """The forcing period of a tabulated motion: the mean spacing of the upward zero
+    crossings of its largest degree of freedom (the mean over the record removed), or
+    None when it crosses fewer than twice.  The start-up of a table is in the record,
+    so this is the period of a motion that is periodic after it."""
+    table = read_motion_table(path)
+    dofs = [k for k in table if k != "t"]
+    if not dofs:
+        return None
+    t = table["t"]
+    x = max((table[k] for k in dofs), key=lambda v: np.ptp(v))
+    x = x - x.mean()
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    if up.size < 2:
+        return None
+    # linear interpolation of each crossing time
+    tc = t[up] - x[up] * (t[up + 1] - t[up]) / (x[up + 1] - x[up])
+    return float((tc[-1] - tc[0]) / (tc.size - 1))
 
 
 class TankMotion:

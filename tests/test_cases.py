@@ -34,3 +34,35 @@ def test_period_ratio_resolves_to_closed_form():
     k = math.pi / 0.9
     t1 = 2 * math.pi / math.sqrt(9.81 * k * math.tanh(k * 0.3556))
     assert case.motion.period == pytest.approx(t1, rel=1e-12)
+
+
+def test_motion_table_in_degrees_with_source_notes(tmp_path):
+    from slosh.motion import TankMotion, table_period
+    t = np.arange(0.0, 6.0, 0.01)
+    path = tmp_path / "m.csv"
+    path.write_text("# measured roll, degrees\n# source: somewhere\nt,roll_deg\n"
+                    + "\n".join(f"{a:.2f},{4 * math.sin(2 * math.pi * a / 1.5):.9f}" for a in t) + "\n")
+    case = load_case("spheric10-lateral-water", ["motion.kind='table'", f"motion.file='{path}'"])
+    pos, vel = TankMotion(case).dof(0.3)
+    # degrees converted to radians; the cubic spline through 0.01 s rows of a 1.5 s
+    # sine is exact to ~1e-9 rad in position and ~1e-6 rad/s in rate
+    assert pos["roll"] == pytest.approx(math.radians(4) * math.sin(2 * math.pi * 0.3 / 1.5), abs=1e-8)
+    assert vel["roll"] == pytest.approx(math.radians(4) * 2 * math.pi / 1.5 * math.cos(2 * math.pi * 0.3 / 1.5), abs=1e-5)
+    # the period from the upward zero crossings (4 whole periods in the record)
+    assert table_period(path) == pytest.approx(1.5, rel=1e-4)
+
+
+def test_spheric10_motion_table_matches_its_source_and_sign():
+    from comparisons.compare import excitation_period
+    from slosh.motion import TankMotion
+    case = load_case("spheric10-lateral-water")
+    assert case.motion.kind == "table"
+    motion = TankMotion(case)
+    # rows copied from the source (degrees): 0.5 s -> 3.7748502, 1.4 s -> -4.0530931
+    assert motion.dof(0.5)[0]["roll"] == pytest.approx(math.radians(3.7748502), abs=1e-9)
+    assert motion.dof(1.4)[0]["roll"] == pytest.approx(math.radians(-4.0530931), abs=1e-9)
+    # the tank starts from rest (the measured motion, not a sine at full rate)
+    assert abs(motion.dof(0.0)[1]["roll"]) < 0.02
+    # the period of the tabulated motion, which the impact cycles use: the mean spacing of
+    # the experiment's four impacts is (7.3032 - 2.3749) / 3 = 1.643 s
+    assert excitation_period(case.to_dict()) == pytest.approx(1.637, abs=0.005)

@@ -28,7 +28,10 @@ DATA = {"mlparticle-sjtu": Path(__file__).parent / "data" / "mps-200-steps.csv",
 # spheric10-lateral-water at 11.5 mm (8 particles over the depth) with a fixed step: the
 # roll moves every wall, so every phase of the step (walls, neighbours, operators,
 # assembly, solve, collisions) enters the pressures
-OVERRIDES = ["mps.spacing=0.0115", "mps.dt=0.0005", "run.frame_interval=0"]
+OVERRIDES = ["mps.spacing=0.0115", "mps.dt=0.0005", "run.frame_interval=0",
+             # the sine roll the case had when the files were written (it now runs the
+             # experiment's tabulated motion): the sine exercises every phase just as well
+             "motion.kind='roll'", "motion.amplitude=0.0698", "motion.period=1.6295"]
 STEPS = 200
 
 
