@@ -92,7 +92,10 @@ def test_case_references_resolve_to_their_data():
 @pytest.mark.skipif(not SHARED.is_dir(), reason="shared/data not present")
 def test_copies_are_byte_identical_to_shared_data():
     mapping = {"spheric10_lateral_water_pressure_envelope.tsv": "spheric10/lateral_water_pressure_envelope.tsv"}
-    files = [p for p in experiments.DATA_DIR.rglob("*") if p.suffix in (".csv", ".tsv")]
+    # the SPHERIC roll motion is not from shared/data (reference/data/README.md): its header
+    # names its own source
+    not_shared = {"spheric10_lateral_water_roll_motion.csv"}
+    files = [p for p in experiments.DATA_DIR.rglob("*") if p.suffix in (".csv", ".tsv") and p.name not in not_shared]
     assert len(files) == 22
     for path in files:
         relative = path.relative_to(experiments.DATA_DIR).as_posix()
