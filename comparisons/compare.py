@@ -338,7 +338,8 @@ LINEAR_LIMIT = 0.1  # linear theory is trusted while the wall elevation it impli
 
 def amplitude_parameter(case: dict) -> float:
     """Forcing strength ``epsilon`` = quasi-static elevation at the wall / depth: roll
-    ``theta0 L / (2 h)``, surge ``A omega^2 L / (2 g h)``; inf for other motions."""
+    ``theta0 L / (2 h)``, surge ``A omega^2 L / (2 g h)``; for a table of surge and roll,
+    the sum of both with the table's largest values and its period; inf for other motions."""
     motion, tank, liquid = case.get("motion", {}), case.get("tank", {}), case.get("liquid", {})
     if "column" in liquid:
         return math.inf
@@ -349,6 +350,19 @@ def amplitude_parameter(case: dict) -> float:
     if motion.get("kind") == "surge":
         omega = 2 * math.pi / motion["period"]
         return amplitude * omega ** 2 * length / (2 * liquid.get("gravity", 9.81) * depth)
+    if motion.get("kind") == "table" and motion.get("file"):
+        from slosh.motion import read_motion_table  # noqa: PLC0415
+        table = read_motion_table(motion["file"])
+        if set(table) - {"t", "roll", "surge"}:
+            return math.inf
+        eps = float(np.abs(table["roll"]).max()) * length / (2 * depth) if "roll" in table else 0.0
+        if "surge" in table:
+            period = excitation_period(case)
+            if not period:
+                return math.inf
+            eps += float(np.abs(table["surge"]).max()) * (2 * math.pi / period) ** 2 * length / (
+                2 * liquid.get("gravity", 9.81) * depth)
+        return eps
     return math.inf
 
 

@@ -80,8 +80,13 @@ def support(case, method: str) -> tuple[bool, str]:
             return False, "skipped: OpenFOAM's interFoam is not on PATH (Debian: apt-get install -y openfoam)"
         return True, "OpenFOAM interFoam"
     if method == "linear":
-        if case.motion.kind not in ("surge", "roll"):
-            return False, f"not applicable: linear theory here covers surge and roll only (motion is {case.motion.kind})"
+        kind = case.motion.kind
+        if kind == "table":
+            from slosh.motion import read_motion_table  # noqa: PLC0415
+            dofs = set(read_motion_table(case.motion.file)) - {"t"}
+            kind = "table of " + ", ".join(sorted(dofs)) if dofs - {"surge", "roll"} else "roll"
+        if kind not in ("surge", "roll"):
+            return False, f"not applicable: linear theory here covers surge and roll only (motion is {kind})"
         if case.tank.baffles or case.tank.chamfers:
             return False, "not applicable: linear forced response is for unbaffled rectangular tanks"
         eps = compare.amplitude_parameter(case.to_dict())

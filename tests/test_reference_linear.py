@@ -229,7 +229,7 @@ def test_run_case_files_and_manifest(tmp_path):
     m = run.manifest
     assert {"method", "status", "case", "versions", "wall_time_s", "n_modes", "damping"} <= set(m)
     assert m["method"] == "linear" and m["status"] == "complete" and m["damping"] == 0.0
-    assert m["case"]["motion"]["kind"] == "roll"
+    assert m["case"]["motion"]["kind"] == "table"   # the experiment's tabulated roll
     assert list(run.probes) == ["sensor1"] and list(run.gauges) == ["left", "centre", "right"]
     assert run.probe_t[-1] == pytest.approx(1.0) and len(run.probe_t) == 1001
     assert np.all(run.gauges["centre"] == pytest.approx(0.093, abs=1e-4))  # the node of every excited mode

@@ -25,10 +25,11 @@ from slosh.results import write_json, write_table
 CASE = "spheric10-lateral-water"
 SETTINGS = ["--set", "run.duration=3.0", "--set", "run.frame_interval=0.5"]
 IMPACT = (2.3749, 3683.358623)  # the experiment's first impact (time s, Pa)
+PERIOD = 1.637  # the period of the case's tabulated roll, for the fake signals
 
 
 def surface(case, x, t):
-    return case.depth + 0.02 * np.cos(np.pi * x / case.tank.length) * np.sin(2 * np.pi * t / case.motion.period)
+    return case.depth + 0.02 * np.cos(np.pi * x / case.tank.length) * np.sin(2 * np.pi * t / PERIOD)
 
 
 def write_frames(case, out, particles):
@@ -70,7 +71,7 @@ def fake_method(name, scale, lag, wall_time):
     def run_case(case, out, resume=False, progress=None, **options):
         out = Path(out)
         t = np.arange(0, case.run.duration, 5e-4)
-        p = 100 * np.sin(2 * np.pi * t / case.motion.period) + scale * IMPACT[1] * np.exp(
+        p = 100 * np.sin(2 * np.pi * t / PERIOD) + scale * IMPACT[1] * np.exp(
             -0.5 * ((t - IMPACT[0] - lag) / 0.02) ** 2)
         write_table(out / "probes.csv", t, {"sensor1": p})
         tg = np.arange(0, case.run.duration, 0.01)
