@@ -43,8 +43,9 @@ SCHEMES = {
     # compressed particles in thin sheets, at Courant number 0.2 (method.md: 0.1-0.2).
     # Measured against mlparticle-sjtu at 20 particles over the depth (2026-12-14):
     # free-sloshing period -1.0 % against -12 %, decay time 15 s against 1.2 s;
-    # still-tank max speed 0.18 against 0.87 sqrt(g h); both complete
-    # spheric10-lateral-water at 10 mm.  Courant 0.2 against 0.1: 7,377 steps against
+    # still-tank max speed 0.18 against 0.87 sqrt(g h); on spheric10-lateral-water
+    # (tabulated motion, 10 mm, 7.6 s, adaptive step) stabilised completes and
+    # mlparticle-sjtu diverges at 6.16 s.  Courant 0.2 against 0.1: 7,377 steps against
     # 11,865 for those 6 s (dt is capped at dt_max = 1 ms), 104 s against 141 s of wall
     # time, and the checks changed little (still tank 0.18 against 0.21, sloshing
     # period -1.0 % against -1.3 %, dam-break front 18 % against 20 %); mlparticle-sjtu
