@@ -554,6 +554,12 @@ def validate(case: Case) -> None:
     if abs(case.initial.amplitude) >= min(case.depth, tank.height - case.depth):
         raise CaseError("initial.amplitude", case.initial.amplitude, "must be smaller than the depth and the ullage")
     _validate_run(case.run)
+    if case.motion.kind == "table":
+        from .motion import read_motion_table  # noqa: PLC0415
+        t = read_motion_table(case.motion.file)["t"]
+        if t[0] > 0 or t[-1] < case.run.duration:
+            raise CaseError("run.duration", case.run.duration, f"the motion table ({case.motion.file}) covers "
+                            f"{t[0]:g} to {t[-1]:g} s: the run must lie inside it (from 0 s)")
     _validate_mps(case)
     names = [p.name for p in case.probes] + [g.name for g in case.gauges]
     if len(set(names)) != len(names):

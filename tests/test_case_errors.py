@@ -83,3 +83,10 @@ def test_cli_reports_error_and_exit_code(capsys, tmp_path):
 @pytest.mark.parametrize("value", ["-0.1", "1.0"])
 def test_preconditioner_drop_outside_range(value):
     refused([f"mps.preconditioner_drop={value}"], r"mps\.preconditioner_drop", r"\[0, 1\)")
+
+
+def test_run_longer_than_the_motion_table(tmp_path):
+    table = tmp_path / "m.csv"
+    table.write_text("t,roll\n0,0\n0.1,0.01\n0.2,0.02\n0.3,0.0\n")
+    # the tank would stop dead at the table's end: refused before any work
+    refused(["motion.kind='table'", f"motion.file='{table}'", "run.duration=0.5"], r"run\.duration", r"covers 0 to 0\.3 s")

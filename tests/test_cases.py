@@ -42,7 +42,7 @@ def test_motion_table_in_degrees_with_source_notes(tmp_path):
     path = tmp_path / "m.csv"
     path.write_text("# measured roll, degrees\n# source: somewhere\nt,roll_deg\n"
                     + "\n".join(f"{a:.2f},{4 * math.sin(2 * math.pi * a / 1.5):.9f}" for a in t) + "\n")
-    case = load_case("spheric10-lateral-water", ["motion.kind='table'", f"motion.file='{path}'"])
+    case = load_case("spheric10-lateral-water", ["motion.kind='table'", f"motion.file='{path}'", "run.duration=5.0"])
     pos, vel = TankMotion(case).dof(0.3)
     # degrees converted to radians; the cubic spline through 0.01 s rows of a 1.5 s
     # sine is exact to ~1e-9 rad in position and ~1e-6 rad/s in rate

@@ -53,6 +53,7 @@ def motion_case(dimension, motion, tmp_path):
         table.write_text("t,surge,heave,roll\n" + "\n".join(
             f"{a},{0.03 * np.sin(3 * a)},{0.01 * a * a},{0.1 * np.sin(2 * a)}" for a in t) + "\n")
         motion = {**motion, "file": str(table)}
+        data["run"]["duration"] = 2.0   # a run must lie inside its motion table
     data["motion"] = motion
     data["vof"] = {"cell_size": 0.2}
     return case_from_dict(data)
