@@ -99,7 +99,9 @@ class MpsSolver:
         self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver].from_config(cfg)
         # no particle in a tank of height H can physically move faster than free fall from
         # the roof plus the wall speed; 20 times that is divergence, not an impact
-        self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall_speed_bound(case))
+        # constant for a case (a motion table's bound is read from its spline): found once
+        self.wall_speed = wall_speed_bound(case)
+        self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
         self.solver_rebuilds = 0
         self.pocket_particles = 0
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank)
@@ -156,7 +158,7 @@ class MpsSolver:
         if self.cfg.dt > 0:
             return self.cfg.dt
         u = math.sqrt(float(np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid]).max(initial=0)))
-        scale = max(u, wall_speed_bound(self.case), math.sqrt(self.case.liquid.gravity * self.case.depth))
+        scale = max(u, self.wall_speed, math.sqrt(self.case.liquid.gravity * self.case.depth))
         dt = self.cfg.courant * self.l0 / scale
         viscous = 0.25 * self.l0**2 / self.nu / self.dim
         return min(dt, viscous, self.cfg.dt_max)
