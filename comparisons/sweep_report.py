@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.compare import SMOOTHING_MS
+from comparisons.compare import excitation_period as forcing_period
 from comparisons.metrics import dominant_period, impact_peaks
 from comparisons.sweep import format_value
 from slosh.results import load_run
@@ -65,12 +66,7 @@ def excitation_period(case: dict, duration: float) -> float:
     comps = motion.get("components") or []
     if comps:
         return float(comps[0]["period"])
-    if motion.get("kind") == "table" and motion.get("file"):
-        from slosh.motion import table_period  # noqa: PLC0415
-        period = table_period(motion["file"])
-        if period:
-            return period
-    return float(duration)
+    return forcing_period(case) or float(duration)   # a table's, from the table
 
 
 def run_metrics(path: str | Path) -> dict:

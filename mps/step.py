@@ -203,10 +203,9 @@ class MpsSolver:
     def _pressure(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:
         t0 = time.perf_counter()
         n_star = ops.number_density(small, self.size, self.walls.rigid_n)
-        asym = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else None
-        self._asymmetry = asym                # the shifting's surface normal reuses it
-        if asym is None:
-            asym = np.zeros((self.size, self.dim))
+        # the asymmetry vector is returned too: the shifting's surface normal reuses it
+        computed = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else None
+        asym = computed if computed is not None else np.zeros((self.size, self.dim))
         active = slice(0, self.n_active)
         fluid_pairs = small.j < self.n_fluid
         n_fluid = ops.scatter(small.i[fluid_pairs], small.w_small[fluid_pairs], self.size) + \
@@ -260,7 +259,7 @@ class MpsSolver:
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         self.timings["motion_walls"] += time.perf_counter() - t3
-        return pressure, surface, info, int(np.count_nonzero(unknown))
+        return pressure, surface, info, int(np.count_nonzero(unknown)), computed
 
     # ------------------------------------------------------------------ the step
     def step(self) -> StepStats:
@@ -298,7 +297,7 @@ class MpsSolver:
         # distances of the full list are freed before the pressure matrix is built
         pairs = pairs.laplacian_only()
         self.timings["neighbours"] += time.perf_counter() - t0
-        pressure, surface, info, unknowns = self._pressure(pairs, small, dt)
+        pressure, surface, info, unknowns, asymmetry = self._pressure(pairs, small, dt)
         t0 = time.perf_counter()
         grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]
         if self.cfg.gradient_correction:
@@ -307,7 +306,7 @@ class MpsSolver:
         self.velocity[:nf] += correction
         self.position[:nf] += dt * correction
         shift = self.shift(small, surface, self.ref.n0, self.l0, self.cfg.shifting_coefficient, self.size, nf,
-                           asymmetry=self._asymmetry)
+                           asymmetry=asymmetry)
         if shift is not None:
             self.position[:nf] += shift
         self.timings["operators"] += time.perf_counter() - t0
