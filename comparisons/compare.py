@@ -138,6 +138,13 @@ def resolution_size(run: RunResult) -> float:
     return r.get("cell_size_m") or r.get("spacing_m") or math.inf
 
 
+def front_spacing(run: RunResult) -> float:
+    """The length a surge front is measured with: the run's own particle spacing or
+    cell size (the case's MPS spacing for a run that states neither)."""
+    size = resolution_size(run)
+    return size if math.isfinite(size) else case_dict(run).get("mps", {}).get("spacing", 0.01)
+
+
 def run_labels(runs: list[RunResult]) -> list[str]:
     """``label`` of each run, made unique with the directory name where needed."""
     labels = [r.label for r in runs]
@@ -277,8 +284,7 @@ def _score_gauge(run, name, ref, case) -> dict:
 
 
 def _score_surge_front(run, fronts: list[Series], case) -> dict:
-    spacing = case.get("mps", {}).get("spacing", 0.01)
-    t, z = surge_front_history(run.path, spacing)
+    t, z = surge_front_history(run.path, front_spacing(run))
     if t.size < 2:
         return {}
     length = case.get("tank", {}).get("length", math.inf)

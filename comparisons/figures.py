@@ -217,7 +217,7 @@ def gauge_figure(name: str, runs: list, labels: list[str], scores: dict) -> byte
 
 
 def surge_front_figure(histories: dict, fronts: list) -> bytes:
-    """Surge front Z(t) of every run with particle frames, against the experiment."""
+    """Surge front Z(t) of every run with snapshots (particles or VOF interfaces), against the experiment."""
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for k, (label, (method, t, z)) in enumerate(histories.items()):
         ax.plot(t, z, color=colour(method, k), label=label)

@@ -94,13 +94,15 @@ def surge_front(frame: Frame, spacing: float, floor: float = 0.0, neighbours: in
 
 
 def surge_front_history(run_dir, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(t s, Z m)`` of the surge front over every stored particle frame."""
+    """``(t s, Z m)`` of the surge front over every stored snapshot: particle frames, or
+    a VOF run's ``alpha = 0.5`` interfaces (:func:`surface_index`), whose points on
+    the floor end at the front.  ``spacing`` is the run's own resolution (particle
+    spacing or cell size): it sets the floor band and the splash filter."""
     times, fronts = [], []
-    for t, path in frame_index(run_dir):
+    for t, path in surface_index(run_dir):
         frame = read_frame(t, path)
-        if frame.is_particles:
-            times.append(t)
-            fronts.append(surge_front(frame, spacing))
+        times.append(t)
+        fronts.append(surge_front(frame, spacing))
     return np.array(times), np.array(fronts)
 
 

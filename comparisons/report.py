@@ -217,12 +217,12 @@ def _series_sections(rep, case, runs, labels, experiment, scores) -> None:
     if fronts:
         histories = {}
         for label, run in zip(labels, runs):
-            t, z = surge_front_history(run.path, case.mps.spacing)
+            t, z = surge_front_history(run.path, compare.front_spacing(run))
             if t.size:
                 histories[label] = (run.method, t, z)
         rep.heading("Surge front")
         rep.figure("surge_front", figures.surge_front_figure(histories, fronts),
-                   "Leading edge of the surge on the floor: runs with particle frames against the published data.")
+                   "Leading edge of the surge on the floor: particle frames and VOF interfaces against the published data.")
 
 
 def _snapshot_section(rep, case, runs, labels, scores, prefer_pyvista) -> None:

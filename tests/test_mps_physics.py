@@ -35,9 +35,11 @@ FINDINGS = {
     "off the wall by the wall particles' pressure while the shifting holds it in place, so its velocity "
     "grows without the particle moving; 99 % of the particles stay below 0.06 sqrt(g h)",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
-    "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse)",
+    "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse): interFoam at the same "
+    "resolution leads it by 13-18 % and agrees with this scheme to 2.4 % (test_dambreak_front_agrees_with_vof)",
     ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2 "
-    "(14 % for 2 <= t sqrt(2g/a) < 3)",
+    "(14 % for 2 <= t sqrt(2g/a) < 3): interFoam at the same resolution leads it by 13-18 % and agrees with "
+    "this scheme to 1.3 % (test_dambreak_front_agrees_with_vof)",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 12 % short of the linear period "
     "and the wave decays in 1.2 s",
 }
@@ -99,6 +101,27 @@ def test_still_tank_max_speed(request, scheme):
     assert peak < 0.02 * math.sqrt(G * case.depth), f"max speed {peak:.3f} m/s"
 
 
+@pytest.fixture(scope="module")
+def vof_surge_front(tmp_path_factory):
+    """interFoam's surge front of the same column at the same resolution (cells of a/20),
+    from its alpha = 0.5 interfaces every 10 ms: (t sqrt(2g/a), z/a).  Skipped where
+    interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into a failure."""
+    import os  # noqa: PLC0415
+    import shutil  # noqa: PLC0415
+    if shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"):
+        pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+    from comparisons.frames import surge_front_history  # noqa: PLC0415
+    from comparisons.openfoam.runner import run_case as run_vof  # noqa: PLC0415
+    base = load_case("dambreak-martin-moyce")
+    a, cell = base.liquid.column.width, base.liquid.column.width / 20
+    case = load_case("dambreak-martin-moyce", [f"vof.cell_size={cell}", "run.duration=0.175",
+                                               "run.frame_interval=0.01"])
+    out = tmp_path_factory.mktemp("vof-dambreak")
+    run_vof(case, out)
+    t, z = surge_front_history(out, cell)
+    return t * math.sqrt(2 * G / a), z / a
+
+
 @pytest.fixture(scope="module", params=SCHEMES)
 def surge_front(request):
     """Surge front z(t) of the Martin & Moyce column (a = 2.25 in, 20 particles across)."""
@@ -139,6 +162,22 @@ def test_dambreak_front_regression_guard(surge_front):
     late = _front_errors(surge_front, (2.0, 3.0))
     assert np.abs(late).max() < 0.15, f"relative front errors {np.round(late, 3)}"
     assert np.all(err > -0.05), "the MPS front must not lag the experiment (it has no gate to open)"
+
+
+def test_dambreak_front_agrees_with_vof(surge_front, vof_surge_front):
+    """The same collapse by interFoam, an independent discretisation of the same
+    incompressible problem, at the same resolution.  Tolerance 5 %: each method
+    places the front to about one spacing (a/20), which is 5 % of the front position
+    at its smallest (z = a) and less later.  Measured 2026-12-14: the stabilised
+    front within 1.3 % of interFoam's over 0.3 < t sqrt(2g/a) < 3, mlparticle-sjtu
+    within 2.4 %, while interFoam itself leads Martin & Moyce by 13-18 % at the four
+    experimental points (MPS: 14-17 % and 10-19 %)."""
+    _, times, fronts = surge_front
+    vt, vz = vof_surge_front
+    keep = (vt > 0.3) & (vt < 3.0)
+    assert keep.sum() >= 10, f"interFoam wrote {keep.sum()} interfaces in 0.3 < t sqrt(2g/a) < 3"
+    err = np.interp(vt[keep], times, fronts) / vz[keep] - 1
+    assert np.abs(err).max() < 0.05, f"MPS / interFoam front - 1 at t sqrt(2g/a) = {np.round(vt[keep], 2)}: {np.round(err, 3)}"
 
 
 def test_dambreak_front_whole_range(request, surge_front):

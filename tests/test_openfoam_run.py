@@ -142,6 +142,22 @@ def test_dam_break_column_is_filled_exactly(tmp_path):
     assert run.gauges["column"][0] == pytest.approx(case.liquid.column.height, abs=1e-6)
 
 
+def test_compare_scores_the_vof_surge_front_from_its_interfaces(tmp_path, capsys):
+    # a coarse collapse (cells of a/8, 6 mm): the front is read off the alpha = 0.5
+    # interfaces written every 10 ms and scored against Martin & Moyce like particles are
+    args = ["run", "dambreak-martin-moyce", "--method", "vof", "--set", "vof.cell_size=0.0071438",
+            "--set", "run.duration=0.12", "--set", "run.frame_interval=0.01", "--out", str(tmp_path)]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path), "--json"]) == 0
+    scores = json.loads(capsys.readouterr().out)["methods"]["vof"]
+    front = scores["surge_front"]["surge_front"]
+    assert front["n_points"] >= 3 and scores["summary"]["error_name"] == "relative RMS error of the surge front"
+    # measured 2026-12-14 at a/20: interFoam leads the experiment by 13-18 % (like both MPS
+    # schemes: the experiment's gate delays its start); 30 % leaves room for a/8 cells
+    assert 0.0 < front["relative_rms"] < 0.3, front
+
+
 def test_baffled_tank_runs(tmp_path):
     # every baffle kind: a zero-thickness bottom plate and shelf (createBaffles) and a
     # 30 mm roof plate left out of the mesh, with probes on the plate faces
