@@ -64,6 +64,10 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "simulated_time_s": solver.t - sim0, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
             "wall_per_simulated_s": wall / max(solver.t - sim0, 1e-300),
+            # a scale-free figure: wall time per unit of sqrt(h / g) (h the depth or the
+            # dam-break column height), comparable between tanks of other sizes
+            "reference_time_s": (case.depth / case.liquid.gravity) ** 0.5,
+            "wall_per_reference_time_s": wall / max(solver.t - sim0, 1e-300) * (case.depth / case.liquid.gravity) ** 0.5,
             "time_per_phase_s": {k: v / steps for k, v in solver.timings.items()},
             "pressure_fraction": solver.timings["pressure_solve"] / wall,
             "ppe_iterations_mean": float(np.mean(iterations)), "ppe_iterations_max": int(np.max(iterations)),
@@ -146,13 +150,15 @@ def markdown(result: dict) -> str:
     if result.get("mps"):
         lines += [f"## MPS, {result['mps'][0]['case']} ({result['mps'][0]['dimension']}D)", "",
                   "| spacing (m) | particles (fluid/wall/dummy) | steps | particle-steps/s | ms/step | wall s per sim s |"
-                  " neighbours | operators | assembly | solve (setup) | PPE its | step/SpMV | peak MB | B/particle |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  " wall s per sqrt(h/g) | neighbours | operators | assembly | solve (setup) | PPE its | step/SpMV |"
+                  " peak MB | B/particle |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in result["mps"]:
             p, ph = r["particles"], r["time_per_phase_s"]
             lines.append(
                 f"| {r['spacing']:g} | {p['total']} ({p['fluid']}/{p['wall']}/{p['dummy']}) | {r['steps']} | "
                 f"{r['particle_steps_per_s']:,.0f} | {1e3 * r['wall_per_step_s']:.1f} | {r['wall_per_simulated_s']:.1f} | "
+                f"{r['wall_per_reference_time_s']:.1f} | "
                 f"{1e3 * ph.get('neighbours', 0):.1f} | {1e3 * ph.get('operators', 0):.1f} | "
                 f"{1e3 * ph.get('pressure_assembly', 0):.1f} | {1e3 * ph.get('pressure_solve', 0):.1f} "
                 f"({1e3 * ph.get('pressure_setup', 0):.1f}) | {r['ppe_iterations_mean']:.1f} | "
@@ -197,6 +203,9 @@ ABLATIONS = [
      ["mps.preconditioner_drop=0"]),
     ("Jacobi CG", "CG with a diagonal preconditioner instead of AMG (mps.pressure_solver = jacobi-cg)",
      ["mps.pressure_solver='jacobi-cg'"]),
+    # the layout starts in lattice order, so a short benchmark sees little of this: it
+    # pays once the flow has scrambled the order (mps/step.py, MpsSolver._reorder)
+    ("no re-sorting", "fluid never re-sorted by cell (mps.reorder_interval = 0)", ["mps.reorder_interval=0"]),
 ]
 
 

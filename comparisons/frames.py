@@ -1,7 +1,8 @@
 """Snapshots stored by a run (``frames.pvd`` + ``frames/*.vtu``), and what is measured on them.
 
 MPS frames hold particles in the inertial frame with point data ``pressure``,
-``velocity``, ``kind`` (0 fluid, 1 wall, 2 dummy) and ``free_surface``.  VOF frames
+``velocity``, ``kind`` (0 fluid, 1 wall, 2 dummy), ``free_surface`` and ``id`` (the
+particle's index in the initial layout: the solver re-sorts the fluid).  VOF frames
 hold the ``alpha = 0.5`` interface (points, optionally lines or polygons) or cells
 with ``alpha.water``.  This module only reads; :mod:`comparisons.compare` scores and
 :mod:`comparisons.figures` draws.

@@ -99,7 +99,7 @@ class MpsRun:
         keep = s.kind != DUMMY
         write_frame(self.out / name, s.position[keep], {
             "pressure": s.pressure[keep], "velocity": s.velocity[keep], "kind": s.kind[keep].astype(np.int32),
-            "free_surface": s.surface[keep].astype(np.int32)})
+            "free_surface": s.surface[keep].astype(np.int32), "id": s.ids[keep].astype(np.int32)})
         self.rec.frames.append((s.t, name))
         write_pvd(self.out / "frames.pvd", self.rec.frames)
 
@@ -127,7 +127,8 @@ class MpsRun:
             if str(data["fingerprint"]) != case_fingerprint(self.case):
                 from slosh.errors import CaseError  # noqa: PLC0415
                 raise CaseError("--resume", str(self.out), "the checkpoint there belongs to a different case or settings")
-            self.solver.restore({k: data[k] for k in ("t", "step", "position", "velocity", "pressure", "surface", "dt_last")})
+            self.solver.restore({k: data[k] for k in ("t", "step", "position", "velocity", "pressure", "surface", "dt_last",
+                                                      "ids") if k in data})
             self.rec.from_arrays(data)
         log.info("resumed from t = %.4f s, step %d", self.solver.t, self.solver.step_count)
         return True

@@ -113,6 +113,9 @@ class MpsSolver:
         """Initial state: fluid at rest with hydrostatic pressure as the first guess."""
         self.t = t
         self.step_count = 0
+        # each particle's index in the initial layout: the fluid is re-sorted during a
+        # run (:meth:`_reorder`), and frames carry this as the particle's id
+        self.ids = np.arange(self.size)
         self.position = self.motion.to_inertial(self.layout.positions, t)
         self.velocity = np.zeros_like(self.position)
         self._move_walls(t)
@@ -123,16 +126,20 @@ class MpsSolver:
         self.dt_last = 0.0
         self._last_pairs = None
         self._last_system = None
+        if self.cfg.reorder_interval:
+            self._reorder()   # the layout's own order is not the cells' order
 
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
-                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last}
+                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last, "ids": self.ids}
 
     def restore(self, state: dict) -> None:
         self.t = float(state["t"])
         self.step_count = int(state["step"])
         for key in ("position", "velocity", "pressure", "surface"):
             setattr(self, key, np.array(state[key]))
+        # checkpoints written before the fluid was re-sorted hold no ids: the layout's order
+        self.ids = np.array(state["ids"]) if "ids" in state else np.arange(self.size)
         self.dt_last = float(state["dt_last"])
         self.invalidate_caches()
 
@@ -316,7 +323,33 @@ class MpsSolver:
         if self._last_system is None:
             self._last_pairs = pairs
         self._check(t_new)
+        if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
+            t0 = time.perf_counter()
+            self._reorder()
+            self.timings["neighbours"] += time.perf_counter() - t0
         return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
+
+    def _reorder(self) -> bool:
+        """Sort the fluid particles by their cell (side ``l0``, tank frame, rows along x
+        within planes), so that particles near in space stay near in memory.
+
+        The flow scrambles the initial lattice's order, and every gather of the step
+        (pairs, the pressure matrix, the multigrid hierarchy) then misses the caches:
+        measured on the 0.75 mm dam break (85,000 particles, stabilised), 484 ms per
+        step in cell order against 658 ms in a random order.  Every
+        ``mps.reorder_interval`` steps, at the end of a step, so that a resumed run sorts
+        at the same steps; the neighbour list, the last step's Laplacian and the
+        multigrid hierarchy refer to the old indices and are rebuilt.  Returns False
+        (nothing changed) when the order already holds."""
+        nf = self.n_fluid
+        cell = np.floor(self.fluid_tank_frame() / self.l0).astype(np.int64)
+        order = np.lexsort(cell.T)   # the last coordinate is the primary key
+        if np.array_equal(order, np.arange(nf)):
+            return False
+        for array in (self.position, self.velocity, self.pressure, self.surface, self.ids):
+            array[:nf] = array[:nf][order]
+        self.invalidate_caches()
+        return True
 
     def _viscous_laplacian(self, pattern, w) -> np.ndarray:
         """``<lap u>`` of the fluid particles from the last Laplacian system's pairs and

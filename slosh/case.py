@@ -173,6 +173,7 @@ class MpsConfig:
     preconditioner_drop: float = 0.25
     preconditioner_reuse: int = 8
     verlet_skin: float = 0.3
+    reorder_interval: int = 100
 
 
 @dataclass(frozen=True)
@@ -630,6 +631,9 @@ def _validate_mps(case: Case) -> None:
     if not 0.0 <= m.verlet_skin <= 2.0:
         raise CaseError("mps.verlet_skin", m.verlet_skin,
                         "must lie in [0, 2] spacings (0 searches neighbours every step)")
+    if m.reorder_interval < 0:
+        raise CaseError("mps.reorder_interval", m.reorder_interval,
+                        "must be >= 0 (steps between sorts of the fluid particles by cell; 0 never sorts)")
     if m.dt < 0 or m.dt_max <= 0 or m.solver_tolerance <= 0 or m.compressibility < 0:
         raise CaseError("mps.dt", m.dt, "dt >= 0 (0 = adaptive), dt_max > 0, solver_tolerance > 0, compressibility >= 0")
 

@@ -71,6 +71,30 @@ def test_200_step_history_unchanged(scheme):
     assert np.abs(now[:, gauge] - stored[:, gauge]).max() < 1e-6, "gauge heights moved"
 
 
+@pytest.mark.parametrize("scheme", sorted(DATA))
+def test_reordering_the_fluid_keeps_results(scheme):
+    """Sorting the fluid by cell every 10 steps (the default is 100) against never: after
+    100 steps each particle, found by its id, is where the unsorted run has it.  The two
+    runs differ only in summation order and in when the multigrid hierarchy is rebuilt
+    (solves to a relative residual of 1e-8 either way).  Measured: positions agree to
+    8e-12 m, velocities to 2.3e-10 m/s, pressures to 1.3e-5 Pa of about 1,000 Pa; the
+    bounds allow a hundred times that, while a sort that mixed up particles or their
+    velocities would move them by a spacing (11.5 mm)."""
+    runs = [MpsSolver(load_case("spheric10-lateral-water", [*OVERRIDES, f"mps.scheme={scheme}",
+                                                             f"mps.reorder_interval={k}"])) for k in (0, 10)]
+    for _ in range(100):
+        for solver in runs:
+            solver.step()
+    plain, sorted_ = runs
+    nf = plain.n_fluid
+    ids = sorted_.ids[:nf]
+    assert np.count_nonzero(ids != np.arange(nf)) > nf // 2, "the sort never moved the particles"
+    assert np.array_equal(np.sort(ids), np.arange(nf))
+    assert np.abs(plain.position[ids] - sorted_.position[:nf]).max() < 1e-9
+    assert np.abs(plain.velocity[ids] - sorted_.velocity[:nf]).max() < 1e-8
+    assert np.abs(plain.pressure[ids] - sorted_.pressure[:nf]).max() < 1e-3
+
+
 def write(scheme: str) -> None:
     names, rows = history(scheme)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
