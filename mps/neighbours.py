@@ -81,15 +81,22 @@ class NeighbourList:
         if self.rigid_tree is not None:
             cross = fluid_tree.sparse_distance_matrix(self.rigid_tree, reach, output_type="ndarray")
             pairs = np.concatenate([pairs, np.column_stack([cross["i"], cross["j"] + self.n_fluid])])
-        # sort by i, then j, for memory locality of the scatters: one argsort of the
-        # unique key i * n + j gives lexsort's order (measured on 530,000 pairs of the
-        # 1.5 mm dam break: 9 ms against lexsort's 44 ms, in a rebuild of about 75 ms)
+        # sorted by i, then j, for memory locality of the scatters: the unique key
+        # i * n + j, sorted, gives lexsort's order, and i and j come back from it by one
+        # division (measured on the 530,000 pairs of the 1.5 mm dam break at t = 0.5 s,
+        # where the list is rebuilt every step: 9 ms against lexsort's 44 ms, and no
+        # gathers of the pairs afterwards)
         n = np.int64(len(fluid_tank_frame) + (self.rigid_tree.n if self.rigid_tree is not None else 0))
-        order = np.argsort(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
+        key = pairs[:, 0].astype(np.int64)
+        key *= n
+        key += pairs[:, 1]
+        del pairs
+        key.sort()
         # native (int64) indices: numpy converts narrower index arrays at every gather
         # (measured: a 566,000-pair gather 1.1 ms with int64, 3.7 ms with int32)
-        self.i = np.ascontiguousarray(pairs[order, 0], dtype=np.intp)
-        self.j = np.ascontiguousarray(pairs[order, 1], dtype=np.intp)
+        self.i = (key // n).astype(np.intp, copy=False)
+        key -= self.i * n
+        self.j = key.astype(np.intp, copy=False)
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
         return True
