@@ -271,6 +271,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", default="bench")
     parser.add_argument("--vs-error", action="store_true",
                         help="speed against error: MPS and VOF at three resolutions each, scored against the reference")
+    parser.add_argument("--realisations", type=int, default=1,
+                        help="MPS runs per spacing for --vs-error, differing by round-off only (impact peaks are "
+                             "chaotic: the table gives their mean error and range)")
     parser.add_argument("--vof-resolutions", type=lambda s: [float(v) for v in s.split(",") if v], default=None,
                         help="VOF cell sizes for --vs-error (default 0.02,0.01,0.005; empty: no VOF)")
 
@@ -308,7 +311,8 @@ def main(args) -> int:
         from comparisons.speed_error import vs_error  # noqa: PLC0415
         case = args.case
         vs_error(case, args.resolutions or [0.02, 0.01, 0.005], [0.02, 0.01, 0.005] if args.vof_resolutions is None else args.vof_resolutions,
-                          args.duration if args.duration != 0.2 else None, Path(args.out), args.set)
+                          args.duration if args.duration != 0.2 else None, Path(args.out), args.set,
+                          realisations=args.realisations)
         print((Path(args.out) / "speed_vs_error.md").read_text())
         print(f"written: {Path(args.out) / 'speed_vs_error.png'}")
         return 0

@@ -104,6 +104,11 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
         pts = [r for r in rows if r["method"] == method and np.isfinite(r["error"]) and r["error"] > 0]
         if pts:
             ax.loglog([p["wall_time_s"] for p in pts], [p["error"] for p in pts], marker + "-", label=method)
+            ranged = [p for p in pts if p.get("realisations", 1) > 1 and p["error_max"] > p["error_min"] > 0]
+            if ranged:   # the realisations' range around their mean
+                ax.errorbar([p["wall_time_s"] for p in ranged], [p["error"] for p in ranged], fmt="none",
+                            yerr=[[p["error"] - max(p["error_min"], 1e-12) for p in ranged],
+                                  [p["error_max"] - p["error"] for p in ranged]], capsize=3, color="0.4")
             for p in pts:
                 ax.annotate(f"{p['resolution_m']:g} m", (p["wall_time_s"], p["error"]), fontsize=7,
                             textcoords="offset points", xytext=(4, 4))
@@ -121,10 +126,60 @@ def plot(rows: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, out: Path, overrides=()) -> dict:
+def realisation_overrides(case_name: str, overrides, k: int) -> list[str]:
+    """What makes MPS realisation ``k`` (0: the case as it is) differ from the others:
+    the fluid is re-sorted every ``interval + k`` steps instead of every ``interval``
+    (``mps.reorder_interval``, 100 when the case never sorts).  Sorting changes nothing
+    but the order of the sums, so the realisations differ by round-off alone; an
+    impact is chaotic enough to turn that into a different peak (measured on
+    spheric10-lateral-water at 10 mm, stabilised, intervals 0, 50, 100, 200: mean
+    impact peak -12.5, +12.7, +41.7 and +77.7 % against the experiment, impact times
+    within 0.05 s of each other)."""
+    if k == 0:
+        return []
+    interval = load_case(case_name, list(overrides)).mps.reorder_interval or 100
+    return [f"mps.reorder_interval={interval + k}"]
+
+
+def ensemble_rows(rows: list[dict]) -> list[dict]:
+    """One row per method and resolution: a single run as it is, several realisations
+    as the mean of their errors (the expected error of one run) with their range and
+    the mean wall time of one run."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((r["method"], r["resolution_m"]), []).append(r)
+    out = []
+    for members in groups.values():
+        if len(members) == 1:
+            out.append(members[0] | {"realisations": 1})
+            continue
+        errors = np.array([m["error"] for m in members], dtype=float)
+        ok = np.isfinite(errors)
+        walls = [m["wall_time_s"] for m in members if m.get("wall_time_s")]
+        failed = [m.get("status") for m in members if m.get("status", "complete") != "complete"]
+        row = members[0] | {"realisations": len(members), "wall_time_s": float(np.mean(walls)) if walls else None,
+                            "error": float(errors[ok].mean()) if ok.any() else math.nan,
+                            "error_min": float(errors[ok].min()) if ok.any() else math.nan,
+                            "error_max": float(errors[ok].max()) if ok.any() else math.nan,
+                            "errors": errors.tolist(), "paths": [m["path"] for m in members]}
+        if failed:
+            row["status"] = f"{len(failed)} of {len(members)} failed: {failed[0]}"
+        out.append(row)
+    return out
+
+
+def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, out: Path, overrides=(),
+             realisations: int = 1) -> dict:
+    """The study; ``realisations`` MPS runs per spacing (:func:`realisation_overrides`),
+    scored one by one and summarised by :func:`ensemble_rows`."""
+    if realisations < 1:
+        from slosh.errors import CaseError  # noqa: PLC0415
+        raise CaseError("--realisations", realisations, "must be >= 1")
     out.mkdir(parents=True, exist_ok=True)
     base = list(overrides) + ["run.frame_interval=0"] + ([f"run.duration={duration}"] if duration else [])
-    runs = [_run(case_name, "mps", base + [f"mps.spacing={s}"], out / f"mps-{s:g}") for s in mps_spacings]
+    runs = [_run(case_name, "mps", base + [f"mps.spacing={s}"] + realisation_overrides(case_name, base, k),
+                 out / (f"mps-{s:g}" if k == 0 else f"mps-{s:g}-r{k}"))
+            for s in mps_spacings for k in range(realisations)]
     if vof_cells and shutil.which("interFoam"):
         runs += [_run(case_name, "vof", base + [f"vof.cell_size={c}"], out / f"vof-{c:g}") for c in vof_cells]
     elif vof_cells:
@@ -135,15 +190,24 @@ def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, ou
         if run.manifest.get("status") != "complete":
             rows.append(_row(run, float("nan"), rows[0]["error_name"] if rows else "")
                         | {"status": f"{run.manifest.get('status')}: {run.manifest.get('error')}"})
+    runs_scored = rows
+    rows = ensemble_rows(rows)
     for row, front in zip(rows, pareto(rows)):
         row["pareto"] = front
     plot(rows, out / "speed_vs_error.png", f"{case_name}: wall time against error")
-    result = {"case": case_name, "duration_s": duration, "rows": rows}
+    result = {"case": case_name, "duration_s": duration, "realisations": realisations, "rows": rows,
+              "runs": runs_scored}
     write_json(out / "speed_vs_error.json", result)
-    lines = [f"# Speed against error: {case_name}", "", f"error: {rows[0]['error_name'] if rows else ''}", "",
-             "| method | resolution (m) | particles / cells | wall time (s) | error | Pareto | status |",
-             "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['method']} | {r['resolution_m']} | {r['size']} | {r['wall_time_s'] or 0:.1f} | {r['error']:.4g} | "
-              f"{'yes' if r['pareto'] else ''} | {r.get('status', 'complete')} |" for r in rows]
+    lines = [f"# Speed against error: {case_name}", "", f"error: {rows[0]['error_name'] if rows else ''}", ""]
+    if realisations > 1:
+        lines += [f"MPS: {realisations} realisations per spacing, differing by round-off only (the steps at which "
+                  "the fluid is re-sorted); error = the mean of theirs (the expected error of one run), wall time "
+                  "= one run's.", ""]
+    lines += ["| method | resolution (m) | particles / cells | runs | wall time (s) | error | error range | Pareto | status |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['method']} | {r['resolution_m']} | {r['size']} | {r['realisations']} | {r['wall_time_s'] or 0:.1f} | "
+              f"{r['error']:.4g} | "
+              + (f"{r['error_min']:.4g} - {r['error_max']:.4g}" if r["realisations"] > 1 else "")
+              + f" | {'yes' if r['pareto'] else ''} | {r.get('status', 'complete')} |" for r in rows]
     atomic_write_bytes(out / "speed_vs_error.md", ("\n".join(lines) + "\n").encode())
     return result

@@ -34,6 +34,22 @@ def test_bench_vs_error_writes_plot_and_table(tmp_path):
     assert (tmp_path / "speed_vs_error.png").stat().st_size > 1000
 
 
+def test_vs_error_realisations_differ_by_round_off_and_are_summarised(tmp_path):
+    from comparisons.speed_error import vs_error
+    # 30 steps of the still tank: the re-sorting intervals 100 (the case's) and 101 never
+    # sort within the run, so both realisations must agree to the last bit; the summary
+    # row is their mean and range
+    result = vs_error("hydrostatic", [0.0125], [], 0.03, tmp_path, realisations=2)
+    (row,) = result["rows"]
+    assert row["realisations"] == 2 and len(result["runs"]) == 2
+    assert (tmp_path / "mps-0.0125-r1" / "run.json").exists()
+    a, b = (r["error"] for r in result["runs"])
+    assert a == b and row["error"] == a and row["error_min"] == row["error_max"] == a
+    case = json.loads((tmp_path / "mps-0.0125-r1" / "run.json").read_text())["case"]
+    assert case["mps"]["reorder_interval"] == 101
+    assert "| 2 |" in (tmp_path / "speed_vs_error.md").read_text()
+
+
 def test_variant_matrix_runs_and_reports_failures(tmp_path, monkeypatch):
     from comparisons import variants_matrix as vm
     monkeypatch.setattr(vm, "variant_list", lambda: [("defaults", ""), ("weight", "x")])
