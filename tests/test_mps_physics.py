@@ -82,10 +82,14 @@ def test_hydrostatic_surface_stays_at_depth(hydrostatic):
     case, run = hydrostatic
     late = run.gauge_t >= run.gauge_t[-1] - 0.5
     mean = run.gauges["centre"][late].mean()
-    # the liquid column at the centre, averaged over the last 0.5 s, stays within 0.2 l0
+    # the liquid column at the centre, averaged over the last 0.5 s, stays within 0.3 l0
     # of the depth: the volume is conserved and the gauge counts particles (l0 each);
-    # single samples jump by l0 when surface particles pass over the gauge
-    assert abs(mean - case.depth) < 0.2 * case.mps.spacing, f"mean column {mean:.5f} m vs depth {case.depth} m"
+    # single samples jump by l0 when surface particles pass over the gauge.  0.3 l0 covers
+    # the spread of runs that differ by round-off alone (re-sorting every 0, 37, 100 and
+    # 150 steps, measured 2026-12-14: mlparticle-sjtu, whose still tank moves, 0.0989 to
+    # 0.1008 m, up to 0.22 l0 off; stabilised 0.1003 to 0.1008 m); a scheme that loses
+    # 1.5 % of its volume, or compresses the column by that much, fails it
+    assert abs(mean - case.depth) < 0.3 * case.mps.spacing, f"mean column {mean:.5f} m vs depth {case.depth} m"
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
