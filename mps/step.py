@@ -333,10 +333,12 @@ class MpsSolver:
         """Sort the fluid particles by their cell (side ``l0``, tank frame, rows along x
         within planes), so that particles near in space stay near in memory.
 
-        The flow scrambles the initial lattice's order, and every gather of the step
-        (pairs, the pressure matrix, the multigrid hierarchy) then misses the caches:
-        measured on the 0.75 mm dam break (85,000 particles, stabilised), 484 ms per
-        step in cell order against 658 ms in a random order.  Every
+        A mixing flow scrambles the layout's order, and every gather of the step (pairs,
+        the pressure matrix, the multigrid hierarchy) then misses the caches: measured on
+        the 0.75 mm dam break (85,000 particles, stabilised), 484 ms per step in cell
+        order against 658 ms in a random order.  (The dam break itself keeps most
+        neighbourhoods: after 0.5 s at 1.5 mm the median index distance of neighbour
+        pairs was 389 unsorted against 383 sorted, and the steps equal within noise.)  Every
         ``mps.reorder_interval`` steps, at the end of a step, so that a resumed run sorts
         at the same steps; the neighbour list, the last step's Laplacian and the
         multigrid hierarchy refer to the old indices and are rebuilt.  Returns False
