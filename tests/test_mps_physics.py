@@ -27,13 +27,14 @@ FINDINGS = {
     "3.8 mm of head below hydrostatic under it, 95 surface particles against 80 in the top row); "
     "-1.7 % at 2.5 mm (40 particles over the depth): the error halves with the spacing "
     "(mlparticle-sjtu: -0.6 %)",
-    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.87 sqrt(g h) within 1 s (0.70 before the "
-    "solver changes of the second session: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
+    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.71 sqrt(g h) within 1 s with the fluid re-sorted "
+    "every 100 steps (0.87 and 0.70 in earlier sessions: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
-    ("still_tank_max_speed", "stabilised"): "max speed 0.18 sqrt(g h) within 1 s (0.42 before the surface "
-    "shifting was mended, 2026-12-14): the fluid particle in each top corner, against the wall, is pushed "
-    "off the wall by the wall particles' pressure while the shifting holds it in place, so its velocity "
-    "grows without the particle moving; 99 % of the particles stay below 0.06 sqrt(g h)",
+    ("still_tank_max_speed", "stabilised"): "max speed 0.17 sqrt(g h) within 1 s with the fluid re-sorted every "
+    "100 steps (0.18 without; 0.42 before the surface shifting was mended): the peak is the tangential "
+    "velocity of free-surface particles (P = 0, so nothing repels them from one another, and their force "
+    "comes from the noisy pressures of the row below); by the speed norm, the median particle stays at "
+    "0.005 and the 99th percentile at 0.05 sqrt(g h)",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse): interFoam at the same "
     "resolution leads it by 13-18 % and agrees with this scheme to 2.4 % (test_dambreak_front_agrees_with_vof)",
