@@ -54,18 +54,45 @@ def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
 
 
 class NeighbourList:
-    """Verlet list over all particles with fluid first (indices ``< n_fluid``)."""
+    """Verlet list over all particles with fluid first (indices ``< n_fluid``).
+
+    The skin adapts to the flow: a list that served a single step (the fastest particle
+    moves more than half the skin per step: at Courant 0.2 it moves 0.2 l0, more than
+    half the default 0.3 l0) is rebuilt with a skin ``GROW`` times wider, up to
+    ``MAX_FACTOR`` times the case's; one that served ``SHRINK_AFTER`` steps or more is
+    rebuilt with a narrower one, down to the case's.  The pairs within the radii, and so
+    the results, do not depend on the skin (the extra pairs carry zero weights).
+    Measured on the developed 1.5 mm dam break (t = 0.5 s, stabilised), where the fixed
+    0.3 l0 list was rebuilt at every step, three alternated rounds: 181-192 ms per step
+    with the skin widening to 0.45 l0, 187-193 to 0.6 l0, 201-214 fixed; from rest,
+    where lists last many steps, a fixed 0.5 l0 was 8 % slower than 0.3.
+    :meth:`invalidate` (checkpoints) returns to the case's skin, so that a resumed run
+    repeats the uninterrupted one."""
+
+    GROW, SHRINK_AFTER, MAX_FACTOR = 1.5, 8, 1.5
 
     def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray):
-        self.n_fluid, self.radius, self.skin = n_fluid, radius, skin
+        self.n_fluid, self.radius = n_fluid, radius
+        self.base_skin = self.skin = skin
         # walls never move in the tank frame: their tree is built once
         self.rigid_tree = cKDTree(rigid_tank) if len(rigid_tank) else None
         self.i = self.j = None
         self.reference = None
         self.builds = 0
+        self.served = 0   # steps the current list has served
 
     def invalidate(self) -> None:
         self.reference = None
+        self.skin = self.base_skin
+        self.served = 0
+
+    def _adapt_skin(self) -> None:
+        if self.reference is None or self.base_skin == 0:
+            return
+        if self.served <= 1:
+            self.skin = min(self.skin * self.GROW, self.MAX_FACTOR * self.base_skin)
+        elif self.served >= self.SHRINK_AFTER:
+            self.skin = max(self.skin / self.GROW, self.base_skin)
 
     def update(self, fluid_tank_frame: np.ndarray) -> bool:
         """Rebuild when needed; ``fluid_tank_frame`` are the fluid positions in the tank
@@ -74,7 +101,10 @@ class NeighbourList:
         if self.reference is not None:
             moved = np.einsum("nd,nd->n", fluid_tank_frame - self.reference, fluid_tank_frame - self.reference)
             if moved.max(initial=0.0) < (0.5 * self.skin) ** 2:
+                self.served += 1
                 return False
+        self._adapt_skin()
+        self.served = 1
         reach = self.radius + self.skin
         fluid_tree = cKDTree(fluid_tank_frame)
         pairs = fluid_tree.query_pairs(reach, output_type="ndarray")

@@ -154,7 +154,8 @@ class MpsRun:
             "reference_values": {"n0": s.ref.n0, "n0_laplacian": s.ref.n0_laplacian, "lambda": s.ref.lam, "f0": s.ref.f0},
             "solver": {"pressure_solver": self.case.mps.pressure_solver, "tolerance": self.case.mps.solver_tolerance,
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
-                       "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {self.case.mps.verlet_skin} l0",
+                       "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {self.case.mps.verlet_skin} l0 "
+                                           "(widened up to 1.5 times that while lists serve one step)",
                        "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
                                           f"{self.case.mps.preconditioner_reuse} steps")

@@ -164,3 +164,40 @@ def test_correction_matrix_is_identity_inside_a_3d_lattice():
     inner = interior(pos, 2.2 * L0)
     # n0 is the lattice's own sum, so C = I exactly inside (1e-12: round-off)
     np.testing.assert_allclose(inv[inner], np.broadcast_to(np.eye(3), inv[inner].shape), atol=1e-12)
+
+
+def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
+    """The skin grows while lists serve one step, returns to the case's on slow motion and
+    at invalidate(), and the list always holds every pair within the radius."""
+    from scipy.spatial import cKDTree
+    from mps.neighbours import NeighbourList
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0, 20, size=(400, 2))
+    walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)])
+    nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls)
+
+    def check(p):
+        nl.update(p)
+        listed = set(zip(nl.i.tolist(), nl.j.tolist()))
+        truth = cKDTree(p).query_pairs(4.01)
+        cross = cKDTree(p).sparse_distance_matrix(cKDTree(walls), 4.01, output_type="ndarray")
+        truth |= {(int(a), int(b) + len(p)) for a, b in zip(cross["i"], cross["j"])}
+        assert truth <= listed   # every pair within the radius is a candidate
+
+    # each step moves one particle by 0.2 in x, more than half the skin: lists serve one
+    # step until the skin has widened (0.45: then they serve two)
+    for k in range(4):
+        points[0, 0] += 0.2
+        check(points)
+    assert nl.skin == pytest.approx(0.45)          # widened once, capped at 1.5 x 0.3
+    for k in range(14):                            # slow: the next list serves 12 steps
+        points[1, 0] += 0.02
+        check(points)
+    assert nl.skin == pytest.approx(0.3)
+    points[0, 0] += 0.2
+    check(points)
+    points[0, 0] += 0.2
+    check(points)
+    assert nl.skin > 0.3
+    nl.invalidate()
+    assert nl.skin == 0.3
