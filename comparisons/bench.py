@@ -57,17 +57,18 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             spmv = _spmv_seconds(last["matrix"])
         counts = solver.layout.counts
         per_step = wall / steps
+        per_simulated_s = wall / max(solver.t - sim0, 1e-300)
+        # a scale-free figure: wall time per unit of sqrt(h / g) (h the depth or the
+        # dam-break column height), comparable between tanks of other sizes
+        reference_time = (case.depth / case.liquid.gravity) ** 0.5
         queue.put({
             "case": case_name, "overrides": overrides, "spacing": case.mps.spacing, "dimension": case.dimension,
             "particles": counts, "pressure_unknowns_max": int(last["matrix"].shape[0]),
             "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup,
             "simulated_time_s": solver.t - sim0, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
-            "wall_per_simulated_s": wall / max(solver.t - sim0, 1e-300),
-            # a scale-free figure: wall time per unit of sqrt(h / g) (h the depth or the
-            # dam-break column height), comparable between tanks of other sizes
-            "reference_time_s": (case.depth / case.liquid.gravity) ** 0.5,
-            "wall_per_reference_time_s": wall / max(solver.t - sim0, 1e-300) * (case.depth / case.liquid.gravity) ** 0.5,
+            "wall_per_simulated_s": per_simulated_s,
+            "reference_time_s": reference_time, "wall_per_reference_time_s": per_simulated_s * reference_time,
             "time_per_phase_s": {k: v / steps for k, v in solver.timings.items()},
             "pressure_fraction": solver.timings["pressure_solve"] / wall,
             "ppe_iterations_mean": float(np.mean(iterations)), "ppe_iterations_max": int(np.max(iterations)),

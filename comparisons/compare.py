@@ -342,6 +342,9 @@ def _summary(entry: dict) -> dict:
 LINEAR_LIMIT = 0.1  # linear theory is trusted while the wall elevation it implies is < 10 % of the depth
 
 
+LINEAR_DOFS = ("surge", "roll")  # the motions the linear forced response covers
+
+
 def amplitude_parameter(case: dict) -> float:
     """Forcing strength ``epsilon`` = quasi-static elevation at the wall / depth: roll
     ``theta0 L / (2 h)``, surge ``A omega^2 L / (2 g h)``; for a table of surge and roll,
@@ -359,7 +362,7 @@ def amplitude_parameter(case: dict) -> float:
     if motion.get("kind") == "table" and motion.get("file"):
         from slosh.motion import read_motion_table  # noqa: PLC0415
         table = read_motion_table(motion["file"])
-        if set(table) - {"t", "roll", "surge"}:
+        if set(table) - {"t", *LINEAR_DOFS}:
             return math.inf
         eps = float(np.abs(table["roll"]).max()) * length / (2 * depth) if "roll" in table else 0.0
         if "surge" in table:

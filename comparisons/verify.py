@@ -83,11 +83,11 @@ def support(case, method: str) -> tuple[bool, str]:
         kind = case.motion.kind
         if kind == "table":
             from slosh.motion import read_motion_table  # noqa: PLC0415
-            other = set(read_motion_table(case.motion.file)) - {"t", "surge", "roll"}
+            other = set(read_motion_table(case.motion.file)) - {"t", *compare.LINEAR_DOFS}
             if other:
                 return False, ("not applicable: linear theory here covers surge and roll only (the motion "
                                f"table also has {', '.join(sorted(other))})")
-        elif kind not in ("surge", "roll"):
+        elif kind not in compare.LINEAR_DOFS:
             return False, f"not applicable: linear theory here covers surge and roll only (motion is {kind})"
         if case.tank.baffles or case.tank.chamfers:
             return False, "not applicable: linear forced response is for unbaffled rectangular tanks"

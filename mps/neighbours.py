@@ -87,7 +87,7 @@ class NeighbourList:
         self.served = 0
 
     def _adapt_skin(self) -> None:
-        if self.reference is None or self.base_skin == 0:
+        if self.reference is None:
             return
         if self.served <= 1:
             self.skin = min(self.skin * self.GROW, self.MAX_FACTOR * self.base_skin)

@@ -128,8 +128,9 @@ def _liquid_mask(case, idx: np.ndarray, l0: float) -> np.ndarray:
     return y < rows * l0 + initial_surface(case, x)     # cells whose centre is under the surface
 
 
-def wall_speed_bound(case) -> float:
-    """Largest speed of any wall point, for the Courant limit (m/s)."""
+def wall_speed_bound(case, motion) -> float:
+    """Largest speed of any wall point, for the Courant limit (m/s); ``motion`` is the
+    case's :class:`slosh.motion.TankMotion` (a table's rates come from its splines)."""
     m = case.motion
     lever = math.hypot(case.tank.length, case.tank.height)
     total = 0.0
@@ -137,7 +138,5 @@ def wall_speed_bound(case) -> float:
     for c in comps:
         omega = 2 * math.pi / c.period
         total += abs(c.amplitude) * omega * (lever if c.kind in ("roll", "pitch") else 1.0)
-    if m.kind == "table":
-        from slosh.motion import table_rate_bounds  # noqa: PLC0415
-        total += sum(rate * (lever if dof in ("roll", "pitch") else 1.0) for dof, rate in table_rate_bounds(m.file).items())
+    total += sum(rate * (lever if dof in ("roll", "pitch") else 1.0) for dof, rate in motion.table_rate_bounds().items())
     return total

@@ -100,7 +100,7 @@ class MpsSolver:
         # no particle in a tank of height H can physically move faster than free fall from
         # the roof plus the wall speed; 20 times that is divergence, not an impact
         # constant for a case (a motion table's bound is read from its spline): found once
-        self.wall_speed = wall_speed_bound(case)
+        self.wall_speed = wall_speed_bound(case, self.motion)
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
         self.solver_rebuilds = 0
         self.pocket_particles = 0

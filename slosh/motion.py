@@ -58,17 +58,6 @@ def read_motion_table(path: str | Path) -> dict[str, np.ndarray]:
 DEGREE_COLUMNS = {"roll_deg", "pitch_deg"}
 
 
-def table_rate_bounds(path: str | Path) -> dict[str, float]:
-    """Largest absolute rate of each degree of freedom of a tabulated motion (m/s or
-    rad/s), from the cubic spline that :class:`TankMotion` moves the tank with, sampled
-    at four points per table interval."""
-    from scipy.interpolate import CubicSpline  # noqa: PLC0415
-    table = read_motion_table(path)
-    t = table["t"]
-    fine = np.linspace(t[0], t[-1], 4 * t.size)
-    return {k: float(np.abs(CubicSpline(t, v)(fine, 1)).max()) for k, v in table.items() if k != "t"}
-
-
 def table_period(path: str | Path) -> float | None:
     """The forcing period of a tabulated motion: the mean spacing of the upward zero
     crossings of its largest degree of freedom (the mean over the record removed), or
@@ -114,6 +103,16 @@ class TankMotion:
                     self._splines[dof] = CubicSpline(table["t"], table[dof])
             self._t_range = (table["t"][0], table["t"][-1])
         self.ramp_time = m.ramp * longest
+
+    def table_rate_bounds(self) -> dict[str, float]:
+        """Largest absolute rate of each tabulated degree of freedom (m/s or rad/s), from
+        the splines the tank moves with, sampled at four points per table interval
+        (empty for a motion that is not a table)."""
+        out = {}
+        for dof, spline in self._splines.items():
+            fine = np.linspace(spline.x[0], spline.x[-1], 4 * spline.x.size)
+            out[dof] = float(np.abs(spline(fine, 1)).max())
+        return out
 
     # ------------------------------------------------------------------ degrees of freedom
     def _ramp(self, t: float) -> tuple[float, float]:
