@@ -40,6 +40,44 @@ def small_subset(pairs: Pairs) -> Pairs:
     return Pairs(pairs.i[k], pairs.j[k], rows(pairs.dx, k), pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
 
 
+def pair_lists(i, j, positions, weight, re_small, re_lap) -> tuple[Pairs, Pairs]:
+    """``(make_pairs(...).laplacian_only(), small_subset(make_pairs(...)))`` without the
+    full list's offsets and distances: the pairs beyond the small radius (about seven
+    in eight in 3D, three in four in 2D) only need their Laplacian weight, so their
+    distances are accumulated one coordinate at a time (one pair-length buffer) and the
+    offsets are gathered for the small subset alone.  The same floating-point
+    operations in the same order as :func:`make_pairs`: identical arrays.  Measured
+    (thesis-surge 3D at 10 mm, 8.8 million pairs): the full list's 56 bytes per pair
+    fall to 8 (its weights), about 420 MB."""
+    r = None
+    for d in range(positions.shape[1]):
+        column = np.ascontiguousarray(positions[:, d])
+        diff = np.take(column, j)
+        diff -= np.take(column, i)
+        diff *= diff
+        if r is None:
+            r = diff
+        else:
+            r += diff
+    np.sqrt(r, out=r)
+    near = np.flatnonzero(r < re_small)
+    w_near = weight(r[near], re_small)
+    keep = np.flatnonzero(w_near > 0)
+    if len(keep) < len(near):
+        near, w_near = near[keep], w_near[keep]
+    del keep
+    w_lap = weight(r, re_lap)
+    del r
+    si, sj = i[near], j[near]
+    dx = rows(positions, sj)
+    dx -= rows(positions, si)
+    r2 = rowdot(dx, dx)
+    r_small = np.sqrt(r2)
+    np.maximum(r2, 1e-12 * re_small**2, out=r2)
+    small = Pairs(si, sj, dx, r2, r_small, w_near, w_lap[near])
+    return Pairs(i, j, None, None, None, None, w_lap), small
+
+
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
     dx = rows(positions, j)
     dx -= rows(positions, i)

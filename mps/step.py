@@ -27,7 +27,7 @@ from slosh.motion import TankMotion
 
 from . import operators as ops
 from .lattice import reference_values
-from .neighbours import NeighbourList, Pairs, make_pairs, small_subset
+from .neighbours import NeighbourList, Pairs, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
@@ -170,14 +170,16 @@ class MpsSolver:
         viscous = 0.25 * self.l0**2 / self.nu / self.dim
         return min(dt, viscous, self.cfg.dt_max)
 
-    def _pairs(self, t: float) -> tuple[Pairs, bool]:
+    def _pairs(self, t: float) -> tuple[Pairs, Pairs, bool]:
+        """The Verlet list's pairs (Laplacian weights only), the small-radius subset with
+        offsets and distances, and whether the list was rebuilt."""
         t0 = time.perf_counter()
         rebuilt = self.neighbours.update(self.fluid_tank_frame(t))
-        pairs = make_pairs(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s, self.re_l)
+        pairs, small = pair_lists(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s, self.re_l)
         self.timings["neighbours"] += time.perf_counter() - t0
-        return pairs, rebuilt
+        return pairs, small, rebuilt
 
-    def _collisions(self, pairs: Pairs, dt: float) -> None:
+    def _collisions(self, pairs: Pairs, dt: float) -> bool:
         """Koshizuka et al. (1998) collision model: approaching pairs closer than
         ``collision_distance l0`` exchange normal momentum with restitution ``e``.
 
@@ -186,12 +188,18 @@ class MpsSolver:
         middle of a gap is never nearer than 0.5 l0 to either and, with 0.5, slips
         through the wall (measured on spheric10-lateral-water at 10 mm: splash left
         through the roof).  At 0.75 it is caught 0.56 l0 before the wall line, while a
-        particle resting on a wall (l0 from it, 0.87 l0 when pressed) is not touched."""
-        rigid_pair = pairs.j >= self.n_fluid
-        close = pairs.r < np.where(rigid_pair, self.cfg.wall_collision_distance, self.cfg.collision_distance) * self.l0
-        if not close.any():
+        particle resting on a wall (l0 from it, 0.87 l0 when pressed) is not touched.
+        ``pairs``: the small-radius pairs (both distances are at most l0, and the small
+        radius is above l0: case validation).  Returns True
+        if any velocity changed."""
+        wide = max(self.cfg.wall_collision_distance, self.cfg.collision_distance) * self.l0
+        k = np.flatnonzero(pairs.r < wide)
+        if len(k) == 0:
             return False
-        k = np.flatnonzero(close)
+        limit = np.where(pairs.j[k] >= self.n_fluid, self.cfg.wall_collision_distance, self.cfg.collision_distance)
+        k = k[pairs.r[k] < limit * self.l0]
+        if len(k) == 0:
+            return False
         i, j = pairs.i[k], pairs.j[k]
         n = ops.rows(pairs.dx, k) / pairs.r[k, None]
         vn = ops.rowdot(ops.rows(self.velocity, j) - ops.rows(self.velocity, i), n)
@@ -280,7 +288,7 @@ class MpsSolver:
         else:
             pairs = self._last_pairs
             if pairs is None:
-                pairs, _ = self._pairs(self.t)
+                pairs, _, _ = self._pairs(self.t)
                 t0 = time.perf_counter()
             lap_mask = self.kind[pairs.j] != DUMMY
             lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size,
@@ -292,18 +300,14 @@ class MpsSolver:
         t0 = time.perf_counter()
         self._move_walls(t_new)
         self.timings["motion_walls"] += time.perf_counter() - t0
-        pairs, rebuilt = self._pairs(t_new)
+        # beyond the small radius only the Laplacian weights are used: the full list
+        # carries no offsets or distances (pair_lists)
+        pairs, small, rebuilt = self._pairs(t_new)
         if self.cfg.collision:
             t0 = time.perf_counter()
-            if self._collisions(pairs, dt):
-                pairs = make_pairs(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
+            if self._collisions(small, dt):
+                pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
             self.timings["operators"] += time.perf_counter() - t0
-        t0 = time.perf_counter()
-        small = small_subset(pairs)
-        # beyond the small radius only the Laplacian weights are used: the offsets and
-        # distances of the full list are freed before the pressure matrix is built
-        pairs = pairs.laplacian_only()
-        self.timings["neighbours"] += time.perf_counter() - t0
         pressure, surface, info, unknowns, asymmetry = self._pressure(pairs, small, dt)
         t0 = time.perf_counter()
         grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]

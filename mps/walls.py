@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import operators as ops
-from .neighbours import make_pairs, rigid_pairs
+from .neighbours import pair_lists, rigid_pairs
 from .particles import DUMMY, FLUID, WALL
 from .pressure import CsrPattern
 
@@ -34,11 +34,11 @@ class _Walls:
         self._pattern = None
         pos = solver.layout.positions
         ri, rj = rigid_pairs(pos, solver.n_fluid, solver.re_l)
-        pairs = make_pairs(ri, rj, pos, solver.weight, solver.re_s, solver.re_l)
-        self.rigid_n = ops.number_density(pairs, solver.size)
-        nonzero = pairs.w_small > 0
-        self.rigid_count = (np.bincount(ri[nonzero], minlength=solver.size)
-                            + np.bincount(rj[nonzero], minlength=solver.size))[solver.n_fluid:]
+        pairs, small = pair_lists(ri, rj, pos, solver.weight, solver.re_s, solver.re_l)
+        self.rigid_n = ops.number_density(small, solver.size)
+        self.rigid_count = (np.bincount(small.i, minlength=solver.size)
+                            + np.bincount(small.j, minlength=solver.size))[solver.n_fluid:]
+        del small
         # the rigid pairs themselves are not kept (in 3D they are as large as the
         # fluid's): a subclass takes what its pressure equation needs of them
         self._keep_rigid_pairs(ri, rj, pairs.w_lap)

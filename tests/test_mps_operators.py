@@ -201,3 +201,25 @@ def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
     assert nl.skin > 0.3
     nl.invalidate()
     assert nl.skin == 0.3
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("weight", sorted(WEIGHTS))
+def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight):
+    """The step's pair_lists (no offsets beyond the small radius) gives exactly the arrays
+    of make_pairs followed by small_subset, on a disordered cloud with a coincident pair."""
+    from mps.neighbours import pair_lists, small_subset
+    rng = np.random.default_rng(7)
+    pos = lattice(12 if dim == 2 else 7, dim) + rng.normal(0, 0.15 * L0, size=(12**2 if dim == 2 else 7**3, dim))
+    pos[1] = pos[0]   # distance 0: the floored r2
+    p = cKDTree(pos).query_pairs(4.31 * L0, output_type="ndarray")
+    i, j = p[:, 0].astype(np.intp), p[:, 1].astype(np.intp)
+    w = WEIGHTS[weight]
+    full = make_pairs(i, j, pos, w, 2.1 * L0, 4.01 * L0)
+    lap, small = pair_lists(i, j, pos, w, 2.1 * L0, 4.01 * L0)
+    expected = small_subset(full)
+    assert lap.dx is None and lap.r is None
+    np.testing.assert_array_equal(lap.w_lap, full.w_lap)
+    assert len(small.i) == np.count_nonzero(full.w_small) > 0
+    for name in ("i", "j", "dx", "r2", "r", "w_small", "w_lap"):
+        np.testing.assert_array_equal(getattr(small, name), getattr(expected, name), err_msg=name)
