@@ -49,11 +49,13 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
                 solver.step()
             solver.timings.clear()
             iterations = []
+            kernel0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
             t0 = time.perf_counter()
             sim0 = solver.t
             for _ in range(steps):
                 iterations.append(solver.step().iterations)
             wall = time.perf_counter() - t0
+            kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             spmv = _spmv_seconds(last["matrix"])
         counts = solver.layout.counts
         per_step = wall / steps
@@ -71,6 +73,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "reference_time_s": reference_time, "wall_per_reference_time_s": per_simulated_s * reference_time,
             "time_per_phase_s": {k: v / steps for k, v in solver.timings.items()},
             "pressure_fraction": solver.timings["pressure_solve"] / wall,
+            # time in the kernel (page faults of fresh temporaries, mostly): mps.heap
+            "kernel_fraction": kernel / wall, "heap_retains_freed_memory": solver.heap_retained,
             "ppe_iterations_mean": float(np.mean(iterations)), "ppe_iterations_max": int(np.max(iterations)),
             "spmv_s": spmv, "step_cost_in_spmv": per_step / spmv,
             "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -152,8 +156,8 @@ def markdown(result: dict) -> str:
         lines += [f"## MPS, {result['mps'][0]['case']} ({result['mps'][0]['dimension']}D)", "",
                   "| spacing (m) | particles (fluid/wall/dummy) | steps | particle-steps/s | ms/step | wall s per sim s |"
                   " wall s per sqrt(h/g) | neighbours | operators | assembly | solve (setup) | PPE its | step/SpMV |"
-                  " peak MB | B/particle |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  " peak MB | B/particle | kernel % |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in result["mps"]:
             p, ph = r["particles"], r["time_per_phase_s"]
             lines.append(
@@ -163,7 +167,11 @@ def markdown(result: dict) -> str:
                 f"{1e3 * ph.get('neighbours', 0):.1f} | {1e3 * ph.get('operators', 0):.1f} | "
                 f"{1e3 * ph.get('pressure_assembly', 0):.1f} | {1e3 * ph.get('pressure_solve', 0):.1f} "
                 f"({1e3 * ph.get('pressure_setup', 0):.1f}) | {r['ppe_iterations_mean']:.1f} | "
-                f"{r['step_cost_in_spmv']:.0f} | {r['peak_memory_mb']:.0f} | {r['bytes_per_particle']:.0f} |")
+                f"{r['step_cost_in_spmv']:.0f} | {r['peak_memory_mb']:.0f} | {r['bytes_per_particle']:.0f} | "
+                f"{100 * r.get('kernel_fraction', float('nan')):.0f}{'*' if r.get('heap_retains_freed_memory') else ''} |")
+        if any(r.get("heap_retains_freed_memory") for r in result["mps"]):
+            lines += ["", "kernel % marked *: freed large blocks kept in the heap (mps.heap; SLOSH_HEAP_RETAIN=0 "
+                      "turns it off)"]
         if result.get("mps_exponent") is not None:
             lines += ["", f"cost per step ~ N^{result['mps_exponent']:.2f} over these resolutions"]
         if result.get("mps_exponent_vs_nnz") is not None:

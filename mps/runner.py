@@ -170,6 +170,7 @@ class MpsRun:
             "particle_steps_per_s": counts["total"] * s.step_count / stepping if stepping > 0 else None,
             "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "blas": [{"api": p.get("internal_api"), "threads": p.get("num_threads")} for p in threadpool_info()],
+            "heap_retains_freed_memory": s.heap_retained,
             "versions": versions(),
             "outputs": {"probes": PROBES, "gauges": GAUGES, "frames": "frames.pvd",
                         "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)"}},

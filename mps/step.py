@@ -27,6 +27,7 @@ from slosh.motion import TankMotion
 
 from . import operators as ops
 from .lattice import reference_values
+from .heap import retain_freed_memory
 from .neighbours import NeighbourList, Pairs, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
@@ -68,6 +69,8 @@ class MpsSolver:
 
     def __init__(self, case):
         self.case = case
+        # in 3D, freed pair-length temporaries stay in the heap (mps.heap, measured)
+        self.heap_retained = retain_freed_memory(case.dimension)
         cfg = case.mps
         self.cfg = cfg
         self.l0 = cfg.spacing
