@@ -27,10 +27,13 @@ class Pairs:
     r: np.ndarray        # (M,) distance
     w_small: np.ndarray  # (M,) weight at the number-density / gradient radius
     w_lap: np.ndarray    # (M,) weight at the Laplacian radius
+    # the list's pairs with dummies follow its first n_head pairs (NeighbourList's
+    # tail_from); None: no such order
+    n_head: int | None = None
 
     def laplacian_only(self) -> "Pairs":
         """A light copy holding what the viscosity Laplacian of the next step needs."""
-        return Pairs(self.i, self.j, None, None, None, None, self.w_lap)
+        return Pairs(self.i, self.j, None, None, None, None, self.w_lap, self.n_head)
 
 
 def small_subset(pairs: Pairs) -> Pairs:
@@ -40,7 +43,7 @@ def small_subset(pairs: Pairs) -> Pairs:
     return Pairs(pairs.i[k], pairs.j[k], rows(pairs.dx, k), pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
 
 
-def pair_lists(i, j, positions, weight, re_small, re_lap) -> tuple[Pairs, Pairs]:
+def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = None) -> tuple[Pairs, Pairs]:
     """``(make_pairs(...).laplacian_only(), small_subset(make_pairs(...)))`` without the
     full list's offsets and distances: the pairs beyond the small radius (about seven
     in eight in 3D, three in four in 2D) only need their Laplacian weight, so their
@@ -48,7 +51,7 @@ def pair_lists(i, j, positions, weight, re_small, re_lap) -> tuple[Pairs, Pairs]
     offsets are gathered for the small subset alone.  The same floating-point
     operations in the same order as :func:`make_pairs`: identical arrays.  Measured
     (thesis-surge 3D at 10 mm, 8.8 million pairs): the full list's 56 bytes per pair
-    fall to 8 (its weights), about 420 MB."""
+    fall to 8 (its weights), about 420 MB.  ``n_head``: see :class:`Pairs`."""
     r = None
     for d in range(positions.shape[1]):
         column = np.ascontiguousarray(positions[:, d])
@@ -75,7 +78,7 @@ def pair_lists(i, j, positions, weight, re_small, re_lap) -> tuple[Pairs, Pairs]
     r_small = np.sqrt(r2)
     np.maximum(r2, 1e-12 * re_small**2, out=r2)
     small = Pairs(si, sj, dx, r2, r_small, w_near, w_lap[near])
-    return Pairs(i, j, None, None, None, None, w_lap), small
+    return Pairs(i, j, None, None, None, None, w_lap, n_head), small
 
 
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
@@ -109,8 +112,17 @@ class NeighbourList:
 
     GROW, SHRINK_AFTER, MAX_FACTOR = 1.5, 8, 1.5
 
-    def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray):
+    def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray,
+                 tail_from: int | None = None):
+        """``tail_from``: pairs whose second index is at least this (the dummy particles)
+        are listed after all the others, each part sorted by i then j; :attr:`n_head`
+        is the number of the others.  The Laplacian, which leaves dummies out, then
+        takes the head as a view instead of a copy.  The order in which any particle's
+        sums accumulate does not change (its pairs with dummies came last before too),
+        so the results are bit for bit the same."""
         self.n_fluid, self.radius = n_fluid, radius
+        self.tail_from = tail_from
+        self.n_head = 0
         self.base_skin = self.skin = skin
         # walls never move in the tank frame: their tree is built once
         self.rigid_tree = cKDTree(rigid_tank) if len(rigid_tank) else None
@@ -158,8 +170,15 @@ class NeighbourList:
         key = pairs[:, 0].astype(np.int64)
         key *= n
         key += pairs[:, 1]
-        del pairs
+        tail = None
+        if self.tail_from is not None:
+            # the tail's keys are raised by n^2 (below 2^63 up to 3e9 particles)
+            tail = pairs[:, 1] >= self.tail_from
+            key[tail] += n * n
+        del pairs, tail
         key.sort()
+        self.n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
+        key[self.n_head:] -= n * n
         # native (int64) indices: numpy converts narrower index arrays at every gather
         # (measured: a 566,000-pair gather 1.1 ms with int64, 3.7 ms with int32)
         self.i = (key // n).astype(np.intp, copy=False)

@@ -44,15 +44,24 @@ NEEDS_DIVERGENCE = {"mixed"}
 
 
 # ------------------------------------------------------------------ assembly
+def _segments(*arrays):
+    """Half-pair arrays given whole or as tuples of segments (views of the neighbour
+    list and the constant wall-wall pairs, which are not copied into one array)."""
+    return tuple(a if isinstance(a, tuple) else (a,) for a in arrays)
+
+
 class CsrPattern:
     """The CSR structure of a symmetric ``n x n`` matrix with entries at the half pairs
     ``(pi, pj)``, their mirrors and the diagonal.
 
     Built once per neighbour list (the Verlet list keeps its pairs for several
     steps), then :meth:`matrix` fills it with one gather per step instead of a
-    COO-to-CSR conversion.  Duplicate pairs are not allowed."""
+    COO-to-CSR conversion.  Duplicate pairs are not allowed.  ``pi`` and ``pj`` may be
+    tuples of segments; the values passed to :meth:`matrix` are then segmented alike."""
 
     def __init__(self, pi, pj, n: int):
+        pi, pj = _segments(pi, pj)
+        pi, pj = np.concatenate(pi), np.concatenate(pj)
         m = len(pi)
         diagonal = np.arange(n, dtype=np.int32)
         rows = np.concatenate([pi, pj, diagonal]).astype(np.int32, copy=False)
@@ -72,8 +81,9 @@ class CsrPattern:
         self.n, self.m = n, m
         self.key = None
 
-    def matrix(self, offdiag: np.ndarray, diag: np.ndarray) -> sp.csr_matrix:
-        values = np.concatenate([offdiag, diag])[self.order]
+    def matrix(self, offdiag, diag: np.ndarray) -> sp.csr_matrix:
+        """``offdiag``: the half pairs' values (an array, or a tuple of segments)."""
+        values = np.take(np.concatenate([*_segments(offdiag)[0], diag]), self.order)
         # copies: the caller may compact the matrix in place (eliminate_zeros)
         return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
 
@@ -83,17 +93,27 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     over the ``pattern.n`` candidates (the possible unknowns), filled into ``pattern``.
 
     ``pi, pj, w``: half pairs (each once) between particles that enter the Laplacian,
-    the pairs the pattern was built from; ``unknown``: boolean mask.  Rows of
+    the pairs the pattern was built from (arrays, or tuples of segments); ``unknown``:
+    boolean mask.  Rows of
     candidates that are not unknowns (surface particles, Dirichlet ``P = 0``) are
     identity rows with no coupling, so that the matrix keeps one size and a multigrid
     hierarchy can be reused between steps.  Explicit zeros are removed.
     """
     n = pattern.n
-    diag = np.bincount(pi, w, minlength=n)[:n] + np.bincount(pj, w, minlength=n)[:n]
-    both = unknown[pi] & unknown[pj]
+    pi, pj, w = _segments(pi, pj, w)
+    diag = np.zeros(n)
+    offdiag = []
+    for a, b, v in zip(pi, pj, w):
+        diag += np.bincount(a, v, minlength=n)[:n]
+        diag += np.bincount(b, v, minlength=n)[:n]
+        both = unknown[a]
+        both &= unknown[b]
+        values = np.multiply(v, both)
+        values *= -coefficient
+        offdiag.append(values)
     known = ~unknown[:n]
     d = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0, coefficient * diag + diag_extra)
-    matrix = pattern.matrix(np.where(both, -coefficient * w, 0.0), d)
+    matrix = pattern.matrix(tuple(offdiag), d)
     matrix.eliminate_zeros()
     return matrix
 

@@ -107,7 +107,8 @@ class MpsSolver:
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
         self.solver_rebuilds = 0
         self.pocket_particles = 0
-        self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank)
+        self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank,
+                                        tail_from=self.n_active)
         self.timings = defaultdict(float)
         self.reset(0.0)
 
@@ -178,7 +179,8 @@ class MpsSolver:
         offsets and distances, and whether the list was rebuilt."""
         t0 = time.perf_counter()
         rebuilt = self.neighbours.update(self.fluid_tank_frame(t))
-        pairs, small = pair_lists(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s, self.re_l)
+        pairs, small = pair_lists(self.neighbours.i, self.neighbours.j, self.position, self.weight, self.re_s,
+                                  self.re_l, self.neighbours.n_head)
         self.timings["neighbours"] += time.perf_counter() - t0
         return pairs, small, rebuilt
 
@@ -309,7 +311,8 @@ class MpsSolver:
         if self.cfg.collision:
             t0 = time.perf_counter()
             if self._collisions(small, dt):
-                pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l)
+                pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l,
+                                          pairs.n_head)
             self.timings["operators"] += time.perf_counter() - t0
         pressure, surface, info, unknowns, asymmetry = self._pressure(pairs, small, dt)
         t0 = time.perf_counter()

@@ -63,7 +63,6 @@ class PpeWalls(_Walls):
     def __init__(self, solver):
         super().__init__(solver)
         self.n_candidates = solver.n_active
-        self._lap_key = None
 
     def _keep_rigid_pairs(self, ri, rj, w_lap) -> None:
         # wall-wall pairs enter the one-sided Laplacian of the wall unknowns
@@ -72,17 +71,23 @@ class PpeWalls(_Walls):
         self.rigid_lap = (ri[both_wall], rj[both_wall], w_lap[both_wall])
 
     def laplacian_system(self, pairs, surface):
+        """Segments: the neighbour list's pairs without dummies (every candidate pair,
+        w = 0 beyond the radius, so the pairs and the CSR pattern stay fixed while the
+        list does) and the constant wall-wall pairs.  The list puts its pairs with
+        dummies last (``NeighbourList(tail_from=n_active)``): the first segment is a
+        view.  The copies this replaced (the index of the non-dummy pairs and both index
+        arrays, 24 bytes a pair) held 55 MB on the 0.75 mm dam break; measured peak
+        memory over 3 + 15 steps, alternated twice (under load 2): 565 and 516 MB before,
+        463 and 463 MB after; thesis-surge 3D at 10 mm 1,857 and 1,876 MB before, 1,493
+        and 1,492 after."""
         kind = self.s.kind
         unknown = (kind != DUMMY) & ~surface
-        # every candidate pair, w = 0 beyond the radius: the pairs (and so the CSR
-        # pattern) stay fixed while the neighbour list does, and are cached with it
-        if self._lap_key is not pairs.i:
-            lap = np.flatnonzero(kind[pairs.j] != DUMMY)
-            ri, rj, _ = self.rigid_lap
-            self._lap = (lap, np.concatenate([pairs.i[lap], ri]), np.concatenate([pairs.j[lap], rj]))
-            self._lap_key = pairs.i
-        lap, pi, pj = self._lap
-        return pi, pj, np.concatenate([pairs.w_lap[lap], self.rigid_lap[2]]), unknown
+        ri, rj, rw = self.rigid_lap
+        if pairs.n_head is not None:
+            h = pairs.n_head
+            return (pairs.i[:h], ri), (pairs.j[:h], rj), (pairs.w_lap[:h], rw), unknown
+        lap = np.flatnonzero(kind[pairs.j] != DUMMY)   # a list in the plain order
+        return (pairs.i[lap], ri), (pairs.j[lap], rj), (pairs.w_lap[lap], rw), unknown
 
     def rigid_pressure(self, pairs, pressure, t):
         s = self.s

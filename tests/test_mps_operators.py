@@ -223,3 +223,24 @@ def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight):
     assert len(small.i) == np.count_nonzero(full.w_small) > 0
     for name in ("i", "j", "dx", "r2", "r", "w_small", "w_lap"):
         np.testing.assert_array_equal(getattr(small, name), getattr(expected, name), err_msg=name)
+
+
+def test_neighbour_list_puts_pairs_with_dummies_last():
+    """tail_from: the pairs whose second particle is a dummy follow all the others, each
+    part sorted by (i, j), and together they are the plain list's pairs."""
+    from mps.neighbours import NeighbourList
+    rng = np.random.default_rng(5)
+    fluid = rng.uniform(0, 10, size=(300, 2))
+    rigid = np.column_stack([np.tile(np.linspace(0, 10, 30), 3), np.repeat([-0.5, -1.5, -2.5], 30)])
+    n_active = 300 + 30   # the first rigid row are the walls, the other two dummies
+    plain = NeighbourList(300, radius=3.0, skin=0.3, rigid_tank=rigid)
+    split = NeighbourList(300, radius=3.0, skin=0.3, rigid_tank=rigid, tail_from=n_active)
+    plain.update(fluid)
+    split.update(fluid)
+    h = split.n_head
+    assert 0 < h < len(split.i)
+    assert (split.j[:h] < n_active).all() and (split.j[h:] >= n_active).all()
+    for part in (slice(0, h), slice(h, None)):
+        key = split.i[part] * 10_000 + split.j[part]
+        assert (np.diff(key) > 0).all()
+    assert sorted(zip(split.i.tolist(), split.j.tolist())) == list(zip(plain.i.tolist(), plain.j.tolist()))
