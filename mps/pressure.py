@@ -170,25 +170,43 @@ def sparsified(matrix, drop: float):
     and does little for it."""
     if drop <= 0:
         return matrix
-    n = matrix.shape[0]
+    n, nnz = matrix.shape[0], matrix.nnz
     indptr, cols, data = matrix.indptr, matrix.indices, matrix.data
     rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(indptr))
     diagonal = rows == cols
     magnitude = np.abs(data)
     magnitude[diagonal] = 0.0
     row_max = np.maximum.reduceat(magnitude, indptr[:-1])   # every row holds its diagonal
-    weak = ~diagonal & (magnitude < drop * np.sqrt(row_max[rows] * row_max[cols]))
-    kept_offdiag = np.bincount(rows[~diagonal & ~weak], minlength=n)
-    weak &= kept_offdiag[rows] > 0
+    # the pair-length products in chunks: the temporaries stay small (measured on the
+    # 0.75 mm dam break's matrix, 3.7 million non-zeros: 111 MB of transient memory
+    # with whole-length arrays); the same operations, so the same result
+    weak = np.empty(nnz, dtype=bool)
+    t = None
+    for a in range(0, nnz, SPARSIFY_CHUNK):
+        b = min(a + SPARSIFY_CHUNK, nnz)
+        t = np.take(row_max, rows[a:b])
+        t *= np.take(row_max, cols[a:b])
+        np.sqrt(t, out=t)
+        t *= drop
+        np.less(magnitude[a:b], t, out=weak[a:b])
+    del magnitude, t
+    weak &= ~diagonal
+    # a row that would keep no coupling is left whole
+    strong = np.add.reduceat((~weak & ~diagonal).view(np.int8), indptr[:-1], dtype=np.int64)
+    if (strong == 0).any():
+        weak &= np.take(strong > 0, rows)
     extra = np.bincount(rows[weak], data[weak], minlength=n)
     keep = ~weak
-    kept_rows = rows[keep]
+    del weak, rows
     new_indptr = np.zeros(n + 1, dtype=indptr.dtype)
-    np.cumsum(np.bincount(kept_rows, minlength=n), out=new_indptr[1:])
+    np.cumsum(np.add.reduceat(keep.view(np.int8), indptr[:-1], dtype=np.int64), out=new_indptr[1:])
     values = data[keep]
-    on_diagonal = diagonal[keep]
-    values[on_diagonal] += extra[kept_rows[on_diagonal]]
+    # one diagonal entry per row, in row order, and it is always kept
+    values[diagonal[keep]] += extra
     return sp.csr_matrix((values, cols[keep], new_indptr), shape=matrix.shape)
+
+
+SPARSIFY_CHUNK = 1 << 18
 
 
 class AmgCg:

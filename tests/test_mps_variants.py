@@ -66,6 +66,28 @@ def test_sparsified_preconditioner_matrix_keeps_row_sums_and_symmetry():
     assert (np.diff(f.indptr)[coupled] > 1).all()
 
 
+def test_sparsified_in_chunks_equals_one_pass(monkeypatch):
+    """The chunked weak-coupling test gives the same arrays whatever the chunk; a row whose
+    every coupling is weak (here row 0: couplings of 1 to rows whose largest is 100) is
+    kept whole, and the lumping goes into each row's own diagonal."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    import mps.pressure as pressure  # noqa: PLC0415
+    a = _pressure_matrix()
+    monkeypatch.setattr(pressure, "SPARSIFY_CHUNK", 1 << 40)
+    whole = pressure.sparsified(a, 0.25)
+    monkeypatch.setattr(pressure, "SPARSIFY_CHUNK", 7)
+    chunked = pressure.sparsified(a, 0.25)
+    for name in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+    small = sp.csr_matrix(np.array([[2.0, -1.0, -1.0, 0.0],
+                                    [-1.0, 201.0, -100.0, -100.0],
+                                    [-1.0, -100.0, 201.0, -100.0],
+                                    [0.0, -100.0, -100.0, 200.0]]))
+    f = pressure.sparsified(small, 0.25)
+    np.testing.assert_array_equal(f.toarray()[0], small.toarray()[0])        # kept whole
+    np.testing.assert_array_equal(f.toarray()[1], [0.0, 200.0, -100.0, -100.0])  # 1 lumped
+
+
 @pytest.mark.parametrize("drop", ["0.0", "0.25"])
 def test_preconditioner_drop_keeps_the_solution(drop):
     """The drop changes the preconditioner, not the system: pressures agree with the direct
