@@ -61,23 +61,35 @@ class CsrPattern:
 
     def __init__(self, pi, pj, n: int):
         pi, pj = _segments(pi, pj)
-        pi, pj = np.concatenate(pi), np.concatenate(pj)
-        m = len(pi)
-        diagonal = np.arange(n, dtype=np.int32)
-        rows = np.concatenate([pi, pj, diagonal]).astype(np.int32, copy=False)
-        cols = np.concatenate([pj, pi, diagonal]).astype(np.int32, copy=False)
+        m = sum(len(a) for a in pi)
+        size = 2 * m + n
+        # int32 coordinates written in place, segment by segment (no int64 concatenations:
+        # this build, at every rebuild of the neighbour list, set the run's peak memory)
+        rows = np.empty(size, dtype=np.int32)
+        cols = np.empty(size, dtype=np.int32)
+        start = 0
+        for a, b in zip(pi, pj):
+            stop = start + len(a)
+            rows[start:stop] = a
+            cols[start:stop] = b
+            rows[m + start:m + stop] = b
+            cols[m + start:m + stop] = a
+            start = stop
+        rows[2 * m:] = cols[2 * m:] = np.arange(n, dtype=np.int32)
         # scipy's COO -> CSR conversion with the source position (1-based) as value
         # gives the permutation in linear time (counting sort by row, then per row)
         # (int32 values: 2m + n stays far below 2**31 even for 3D at 5 mm; the gather
         # order is kept as native integers, which numpy indexes with fastest)
-        perm = sp.csr_matrix((np.arange(1, 2 * m + n + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
+        perm = sp.csr_matrix((np.arange(1, size + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
         del rows, cols
         perm.sort_indices()
-        order = perm.data.astype(np.intp) - 1
+        order = perm.data.astype(np.intp)
+        self.indices, self.indptr = perm.indices, perm.indptr
+        del perm
+        order -= 1
         # both mirrors of a pair read the same value: index [offdiag, diag] directly
         order[order >= m] -= m
         self.order = order
-        self.indices, self.indptr = perm.indices, perm.indptr
         self.n, self.m = n, m
         self.key = None
 

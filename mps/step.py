@@ -290,6 +290,8 @@ class MpsSolver:
         t0 = time.perf_counter()
         if self._last_system is not None:
             lap_u = self._viscous_laplacian(*self._last_system)
+            # the pattern may be rebuilt below: hold no second one while it is
+            self._last_system = None
         else:
             pairs = self._last_pairs
             if pairs is None:

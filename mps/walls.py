@@ -50,6 +50,7 @@ class _Walls:
         """The CSR pattern of the Laplacian system, rebuilt when the neighbour list is
         (``verlet_i`` is the list's index array, replaced at every rebuild)."""
         if self._pattern is None or self._pattern.key is not verlet_i:
+            self._pattern = None   # the old list's pattern (and its index arrays) go first
             self._pattern = CsrPattern(pi, pj, self.n_candidates)
             self._pattern.key = verlet_i
         return self._pattern
