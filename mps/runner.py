@@ -162,6 +162,7 @@ class MpsRun:
                        if self.case.mps.pressure_solver == "amg-cg" else None,
                        "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
                        "pocket_particles_set_to_zero": s.pocket_particles,
+                       "wall_reflections": s.wall_reflections,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
             "steps": s.step_count, "simulated_time_s": s.t,
             "dt": {"min": rec.dt["min"] if s.step_count else None, "max": rec.dt["max"],

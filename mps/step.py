@@ -107,6 +107,11 @@ class MpsSolver:
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
         self.solver_rebuilds = 0
         self.pocket_particles = 0
+        self.wall_reflections = 0
+        # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
+        size = self.layout.snapped
+        self.extent = np.array([size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else []))
+        self.baffle_boxes = [(b["x"], b["y"]) for b in size.get("baffles", [])]
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank,
                                         tail_from=self.n_active)
         self.timings = defaultdict(float)
@@ -335,6 +340,8 @@ class MpsSolver:
         if self._last_system is None:
             self._last_pairs = pairs
         self._check(t_new)
+        if self.cfg.wall_reflection:
+            self._reflect_off_walls(t_new)
         if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
             t0 = time.perf_counter()
             self._reorder()
@@ -374,6 +381,62 @@ class MpsSolver:
         row_sum = np.asarray(weights.sum(axis=1)).ravel()
         lap = weights @ u - row_sum[:, None] * u
         return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
+
+    def _reflect_off_walls(self, t: float) -> int:
+        """Fluid particles behind a wall face (the tank's faces and the baffles' faces, in
+        the tank frame) are mirrored back across it, and the normal component of their
+        velocity relative to the wall, if it points into the wall, is reversed and scaled
+        by the collision restitution.  Returns how many were (``wall_reflections`` counts
+        them over the run, and ``run.json`` reports it).
+
+        A safeguard, not a boundary model: the walls' pressure keeps the fluid off them,
+        and the collision model stops what approaches a wall particle.  But a splash
+        particle aimed at the gap between two wall particles (l0 apart) can be kicked
+        through it: measured on spheric10-lateral-water at 11.5 mm (stabilised, re-sorted
+        every 102 steps), a particle hit the left wall at 2.7 m/s level with the gap, was
+        stopped at 0.07 l0 from the face by the collision model, then took 1.1e5 Pa in
+        the next pressure solve (its number density counted the wall) and moved to
+        0.26 l0 behind the face; between the wall layer and the first dummy layer, whose
+        pressures are equal, no force pushed it back, and it crept outwards until the
+        run stopped at t = 2.56 s ("left the tank").  Particles more than a spacing
+        behind a face still stop the run (:meth:`_check` runs first)."""
+        nf = self.n_fluid
+        tank = self.motion.to_tank(self.position[:nf], t)
+        behind = ((tank < 0) | (tank > self.extent)).any(axis=1)
+        for (x0, x1), (y0, y1) in self.baffle_boxes:
+            behind |= (tank[:, 0] > x0) & (tank[:, 0] < x1) & (tank[:, 1] > y0) & (tank[:, 1] < y1)
+        rows = np.flatnonzero(behind)
+        if len(rows) == 0:
+            return 0
+        R = self.motion.rotation(t)
+        p = tank[rows]
+        rel = (self.velocity[rows] - self.motion.velocity(self.position[rows], t)) @ R   # tank-frame components
+        e = self.cfg.collision_restitution
+
+        def mirror(mask, axis, face, outward):
+            # outward: the direction (+1/-1) that points into the solid
+            p[mask, axis] = 2 * face - p[mask, axis]
+            into = mask & (outward * rel[:, axis] > 0)
+            rel[into, axis] *= -e
+
+        for axis in range(self.dim):
+            mirror(p[:, axis] < 0, axis, 0.0, -1)
+            mirror(p[:, axis] > self.extent[axis], axis, self.extent[axis], +1)
+        for (x0, x1), (y0, y1) in self.baffle_boxes:
+            inside = (p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1)
+            if not inside.any():
+                continue
+            # the nearest of the box's faces that are not on the tank's own walls
+            gaps = np.column_stack([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])
+            on_tank = np.array([x0 <= 0.0, x1 >= self.extent[0], y0 <= 0.0, y1 >= self.extent[1]])
+            gaps[:, on_tank] = np.inf
+            nearest = np.argmin(gaps, axis=1)
+            for face, (axis, value, outward) in enumerate([(0, x0, +1), (0, x1, -1), (1, y0, +1), (1, y1, -1)]):
+                mirror(inside & (nearest == face), axis, value, outward)
+        self.position[rows] = self.motion.to_inertial(p, t)
+        self.velocity[rows] = self.motion.velocity(self.position[rows], t) + rel @ R.T
+        self.wall_reflections += len(rows)
+        return len(rows)
 
     def _check(self, t: float) -> None:
         """Stop on NaN/Inf or fluid particles that left the tank."""

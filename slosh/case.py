@@ -165,6 +165,7 @@ class MpsConfig:
     collision_distance: float = 0.5
     wall_collision_distance: float = 0.75
     collision_restitution: float = 0.2
+    wall_reflection: bool = True
     compressibility: float = 0.0
     clamp_negative_pressure: bool = True
     gradient_correction: bool = False

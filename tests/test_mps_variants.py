@@ -113,3 +113,39 @@ def test_unanchored_finds_pockets_without_a_surface_neighbour():
     # with compressibility (a positive diagonal term) every block is anchored
     matrix = assemble_pattern(CsrPattern(pi, pj, 7), pi, pj, w, unknown, 1e-3, 1.0)
     assert not unanchored(matrix, unknown).any()
+
+
+def test_particles_behind_a_wall_face_are_mirrored_back():
+    """mps.wall_reflection: a fluid particle put 0.3 l0 behind the left wall face and one
+    inside a bottom baffle are mirrored across the nearest face (not a face on the tank's
+    walls), their velocity into the solid reversed and scaled by the restitution; a
+    particle in the liquid is left alone; wall_reflection = false leaves all three."""
+    import tomllib  # noqa: PLC0415
+    from slosh.case import CASES_DIR, case_from_dict  # noqa: PLC0415
+    data = tomllib.loads((CASES_DIR / "spheric10-roof.toml").read_text())
+    data["tank"]["baffles"] = [{"orientation": "bottom", "position": 0.3, "size": 0.15}]
+    data["mps"] = {"spacing": 0.01}
+    data["motion"] = {"kind": "none"}   # walls at rest: the relative velocity is the velocity
+    for reflect in (True, False):
+        data["mps"]["wall_reflection"] = reflect
+        s = MpsSolver(case_from_dict(data))
+        l0, e = s.l0, s.cfg.collision_restitution
+        (x0, x1), (y0, y1) = s.baffle_boxes[0]
+        k_wall, k_baffle, k_free = 0, 1, s.n_fluid // 2
+        tank = s.fluid_tank_frame()
+        tank[k_wall] = [-0.3 * l0, 0.05]
+        tank[k_baffle] = [x0 + 0.2 * l0, 0.5 * y1]     # nearest face: the plate's left one
+        s.position[:s.n_fluid] = s.motion.to_inertial(tank, s.t)
+        s.velocity[[k_wall, k_baffle, k_free]] = [[-1.0, 0.5], [2.0, 0.0], [0.3, 0.1]]
+        before = s.position[k_free].copy()
+        n = s._reflect_off_walls(s.t) if reflect else 0
+        after = s.fluid_tank_frame()
+        if not reflect:
+            assert s.cfg.wall_reflection is False
+            continue
+        assert n == 2 and s.wall_reflections == 2
+        np.testing.assert_allclose(after[k_wall], [0.3 * l0, 0.05], atol=1e-12)
+        np.testing.assert_allclose(after[k_baffle], [x0 - 0.2 * l0, 0.5 * y1], atol=1e-12)
+        np.testing.assert_allclose(s.velocity[k_wall], [e * 1.0, 0.5], atol=1e-12)
+        np.testing.assert_allclose(s.velocity[k_baffle], [-e * 2.0, 0.0], atol=1e-12)
+        np.testing.assert_array_equal(s.position[k_free], before)
