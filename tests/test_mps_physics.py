@@ -34,7 +34,10 @@ FINDINGS = {
     "100 steps (0.18 without; 0.42 before the surface shifting was mended): the peak is the tangential "
     "velocity of free-surface particles (P = 0, so nothing repels them from one another, and their force "
     "comes from the noisy pressures of the row below); by the speed norm, the median particle stays at "
-    "0.005 and the 99th percentile at 0.05 sqrt(g h)",
+    "0.005 and the 99th percentile at 0.05 sqrt(g h); the largest speeds sit in a steady circulation beside "
+    "each side wall (time-mean surface drift away from the wall 0.057 sqrt(g h), rising along it), the noise "
+    "saturates at an rms of 0.017 sqrt(g h) by 1.5 s, and removing the walls above the liquid leaves the "
+    "peak at 0.168",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse): interFoam at the same "
     "resolution leads it by 13-18 % and agrees with this scheme to 2.4 % (test_dambreak_front_agrees_with_vof)",
