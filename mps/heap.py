@@ -54,8 +54,3 @@ def retain_freed_memory(dimension: int) -> bool:
     if _applied:
         log.debug("heap: mmap threshold %d, trim threshold %d", MMAP_THRESHOLD, TRIM_THRESHOLD)
     return _applied
-
-
-def heap_retained() -> bool:
-    """Whether :func:`retain_freed_memory` is in force in this process (manifests)."""
-    return _applied

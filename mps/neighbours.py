@@ -31,10 +31,6 @@ class Pairs:
     # tail_from); None: no such order
     n_head: int | None = None
 
-    def laplacian_only(self) -> "Pairs":
-        """A light copy holding what the viscosity Laplacian of the next step needs."""
-        return Pairs(self.i, self.j, None, None, None, None, self.w_lap, self.n_head)
-
 
 def small_subset(pairs: Pairs) -> Pairs:
     """The pairs within the small radius (``w_small > 0``): number density, gradient,
@@ -44,9 +40,10 @@ def small_subset(pairs: Pairs) -> Pairs:
 
 
 def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = None) -> tuple[Pairs, Pairs]:
-    """``(make_pairs(...).laplacian_only(), small_subset(make_pairs(...)))`` without the
-    full list's offsets and distances: the pairs beyond the small radius (about seven
-    in eight in 3D, three in four in 2D) only need their Laplacian weight, so their
+    """The list's pairs carrying only their Laplacian weights, and
+    ``small_subset(make_pairs(...))``, without the full list's offsets and distances:
+    the pairs beyond the small radius (about seven in eight in 3D, three in four in
+    2D) only need their Laplacian weight, so their
     distances are accumulated one coordinate at a time (one pair-length buffer) and the
     offsets are gathered for the small subset alone.  The same floating-point
     operations in the same order as :func:`make_pairs`: identical arrays.  Measured
@@ -118,8 +115,9 @@ class NeighbourList:
         are listed after all the others, each part sorted by i then j; :attr:`n_head`
         is the number of the others.  The Laplacian, which leaves dummies out, then
         takes the head as a view instead of a copy.  The order in which any particle's
-        sums accumulate does not change (its pairs with dummies came last before too),
-        so the results are bit for bit the same."""
+        sums over the list accumulate does not change (its pairs with dummies came last
+        before too); the pressure matrix's diagonal, summed segment by segment
+        (:func:`mps.pressure.assemble_pattern`), differs by round-off."""
         self.n_fluid, self.radius = n_fluid, radius
         self.tail_from = tail_from
         self.n_head = 0

@@ -339,9 +339,9 @@ class MpsSolver:
         self.step_count += 1
         if self._last_system is None:
             self._last_pairs = pairs
-        self._check(t_new)
+        tank = self._check(t_new)
         if self.cfg.wall_reflection:
-            self._reflect_off_walls(t_new)
+            self._reflect_off_walls(t_new, tank)
         if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
             t0 = time.perf_counter()
             self._reorder()
@@ -382,7 +382,7 @@ class MpsSolver:
         lap = weights @ u - row_sum[:, None] * u
         return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
 
-    def _reflect_off_walls(self, t: float) -> int:
+    def _reflect_off_walls(self, t: float, tank: np.ndarray | None = None) -> int:
         """Fluid particles behind a wall face (the tank's faces and the baffles' faces, in
         the tank frame) are mirrored back across it, and the normal component of their
         velocity relative to the wall, if it points into the wall, is reversed and scaled
@@ -399,9 +399,9 @@ class MpsSolver:
         0.26 l0 behind the face; between the wall layer and the first dummy layer, whose
         pressures are equal, no force pushed it back, and it crept outwards until the
         run stopped at t = 2.56 s ("left the tank").  Particles more than a spacing
-        behind a face still stop the run (:meth:`_check` runs first)."""
-        nf = self.n_fluid
-        tank = self.motion.to_tank(self.position[:nf], t)
+        behind a face still stop the run (:meth:`_check` runs first).  ``tank``: the fluid
+        positions in the tank frame at ``t``, if :meth:`_check` has them."""
+        tank = self.fluid_tank_frame(t) if tank is None else tank
         behind = ((tank < 0) | (tank > self.extent)).any(axis=1)
         for (x0, x1), (y0, y1) in self.baffle_boxes:
             behind |= (tank[:, 0] > x0) & (tank[:, 0] < x1) & (tank[:, 1] > y0) & (tank[:, 1] < y1)
@@ -438,8 +438,9 @@ class MpsSolver:
         self.wall_reflections += len(rows)
         return len(rows)
 
-    def _check(self, t: float) -> None:
-        """Stop on NaN/Inf or fluid particles that left the tank."""
+    def _check(self, t: float) -> np.ndarray:
+        """Stop on NaN/Inf or fluid particles that left the tank; returns the fluid
+        positions in the tank frame."""
         nf = self.n_fluid
         bad = ~np.isfinite(self.position[:nf]).all(axis=1) | ~np.isfinite(self.velocity[:nf]).all(axis=1)
         if bad.any():
@@ -453,12 +454,11 @@ class MpsSolver:
             raise NumericalFailure(f"particle {k} at {np.round(self.position[k], 4).tolist()} m moves at "
                                    f"{math.sqrt(speed2[k]):.3g} m/s, above the physical bound {self.speed_limit:.3g} m/s "
                                    "(20 x (sqrt(2 g H) + wall speed)): the run diverges", t, self.step_count)
-        tank = self.motion.to_tank(self.position[:nf], t)
-        size = self.layout.snapped
-        extent = [size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else [])
+        tank = self.fluid_tank_frame(t)
         margin = 1.0 * self.l0
-        out = ((tank < -margin) | (tank > np.array(extent) + margin)).any(axis=1)
+        out = ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
         if out.any():
             k = int(np.flatnonzero(out)[0])
             raise NumericalFailure(f"{int(out.sum())} fluid particles left the tank (first: particle {k} at "
                                    f"{np.round(tank[k], 4).tolist()} m in the tank frame)", t, self.step_count)
+        return tank
