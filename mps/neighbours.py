@@ -26,7 +26,7 @@ class Pairs:
     r2: np.ndarray       # (M,) squared distance
     r: np.ndarray        # (M,) distance
     w_small: np.ndarray  # (M,) weight at the number-density / gradient radius
-    w_lap: np.ndarray    # (M,) weight at the Laplacian radius
+    w_lap: np.ndarray    # (M,) weight at the Laplacian radius (None in pair_lists' small subset)
     # the list's pairs with dummies follow its first n_head pairs (NeighbourList's
     # tail_from); None: no such order
     n_head: int | None = None
@@ -41,7 +41,8 @@ def small_subset(pairs: Pairs) -> Pairs:
 
 def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = None) -> tuple[Pairs, Pairs]:
     """The list's pairs carrying only their Laplacian weights, and
-    ``small_subset(make_pairs(...))``, without the full list's offsets and distances:
+    ``small_subset(make_pairs(...))`` less its Laplacian weights, without the full
+    list's offsets and distances:
     the pairs beyond the small radius (about seven in eight in 3D, three in four in
     2D) only need their Laplacian weight, so their
     distances are accumulated one coordinate at a time (one pair-length buffer) and the
@@ -74,7 +75,8 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     r2 = rowdot(dx, dx)
     r_small = np.sqrt(r2)
     np.maximum(r2, 1e-12 * re_small**2, out=r2)
-    small = Pairs(si, sj, dx, r2, r_small, w_near, w_lap[near])
+    # the small subset carries no Laplacian weights: the Laplacians run over the list
+    small = Pairs(si, sj, dx, r2, r_small, w_near, None)
     return Pairs(i, j, None, None, None, None, w_lap, n_head), small
 
 

@@ -78,8 +78,7 @@ class CsrPattern:
         rows[2 * m:] = cols[2 * m:] = np.arange(n, dtype=np.int32)
         # scipy's COO -> CSR conversion with the source position (1-based) as value
         # gives the permutation in linear time (counting sort by row, then per row)
-        # (int32 values: 2m + n stays far below 2**31 even for 3D at 5 mm; the gather
-        # order is kept as native integers, which numpy indexes with fastest)
+        # (int32 values: 2m + n stays far below 2**31 even for 3D at 5 mm)
         perm = sp.csr_matrix((np.arange(1, size + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
         del rows, cols
         perm.sort_indices()
@@ -89,15 +88,29 @@ class CsrPattern:
         order -= 1
         # both mirrors of a pair read the same value: index [offdiag, diag] directly
         order[order >= m] -= m
+        # native integers, which numpy gathers with fastest: measured on the 0.75 mm dam
+        # break's pattern (4.3 million entries), 15-20 ms a gather, against 21-28 ms for an
+        # int32 order gathered through a native buffer (17 MB less)
         self.order = order
         self.n, self.m = n, m
         self.key = None
 
-    def matrix(self, offdiag, diag: np.ndarray) -> sp.csr_matrix:
+    def gather(self, source: np.ndarray) -> np.ndarray:
+        """The CSR values from ``source``: the ``m`` half pairs' values, then the ``n``
+        diagonal values."""
+        return np.take(source, self.order)
+
+    def matrix(self, offdiag, diag: np.ndarray, compactable: bool = True) -> sp.csr_matrix:
         """``offdiag``: the half pairs' values (an array, or a tuple of segments)."""
-        values = np.take(np.concatenate([*_segments(offdiag)[0], diag]), self.order)
-        # copies: the caller may compact the matrix in place (eliminate_zeros)
-        return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
+        return self.csr(self.gather(np.concatenate([*_segments(offdiag)[0], diag])), compactable)
+
+    def csr(self, values: np.ndarray, compactable: bool = True) -> sp.csr_matrix:
+        """The matrix with the CSR ``values`` (:meth:`gather`).  ``compactable``: it gets
+        its own index arrays, so that the caller may compact it in place
+        (``eliminate_zeros``); otherwise it shares the pattern's and must not be modified."""
+        if compactable:
+            return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
+        return sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
 
 
 def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coefficient):
@@ -114,18 +127,26 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     n = pattern.n
     pi, pj, w = _segments(pi, pj, w)
     diag = np.zeros(n)
-    offdiag = []
+    # the off-diagonal values, segment by segment, then the diagonal, in one buffer
+    # (no per-segment arrays and no concatenation: 18 MB less at the 0.75 mm dam
+    # break's assembly, the same values)
+    source = np.empty(pattern.m + n)
+    start = 0
     for a, b, v in zip(pi, pj, w):
         diag += np.bincount(a, v, minlength=n)[:n]
         diag += np.bincount(b, v, minlength=n)[:n]
         both = unknown[a]
         both &= unknown[b]
-        values = np.multiply(v, both)
+        values = source[start:start + len(v)]
+        np.multiply(v, both, out=values)
         values *= -coefficient
-        offdiag.append(values)
+        start += len(v)
     known = ~unknown[:n]
-    d = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0, coefficient * diag + diag_extra)
-    matrix = pattern.matrix(tuple(offdiag), d)
+    source[pattern.m:] = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0,
+                                  coefficient * diag + diag_extra)
+    values = pattern.gather(source)
+    del source   # before the index arrays are copied: not both at once
+    matrix = pattern.csr(values)
     matrix.eliminate_zeros()
     return matrix
 
@@ -169,6 +190,15 @@ def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
     return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
 
 
+def _row_blocks(indptr, chunk: int):
+    """Consecutive row ranges ``(r0, r1)`` of about ``chunk`` non-zeros each (at least
+    one row each)."""
+    n = len(indptr) - 1
+    cuts = np.searchsorted(indptr, np.arange(chunk, int(indptr[-1]), chunk, dtype=np.int64))
+    cuts = np.unique(np.concatenate([[0], cuts, [n]]))
+    return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
+
+
 def sparsified(matrix, drop: float):
     """``matrix`` with its weak couplings removed and added to the diagonal.
 
@@ -179,43 +209,65 @@ def sparsified(matrix, drop: float):
     would keep no coupling is left whole.  The MPS Laplacian couples a particle to
     every neighbour within ``re`` (about 50 in 2D and 300 in 3D at 4.01 l0), with
     weights that fall to zero at ``re``: this weak outer ring costs most of a V-cycle
-    and does little for it."""
+    and does little for it.
+
+    Worked in blocks of whole rows of about ``SPARSIFY_CHUNK`` non-zeros, so that no
+    temporary is as long as the matrix (one byte per non-zero, the kept mask, is);
+    the same operations in the same order whatever the block (tested).  Measured on
+    the 0.75 mm dam break's matrix (3.7 million non-zeros, 79,000 rows): 63 MB of
+    transient memory above the 18 MB result when the row indices, magnitudes and
+    masks were matrix-long arrays."""
     if drop <= 0:
         return matrix
-    n, nnz = matrix.shape[0], matrix.nnz
+    n = matrix.shape[0]
     indptr, cols, data = matrix.indptr, matrix.indices, matrix.data
-    rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(indptr))
-    diagonal = rows == cols
-    magnitude = np.abs(data)
-    magnitude[diagonal] = 0.0
-    row_max = np.maximum.reduceat(magnitude, indptr[:-1])   # every row holds its diagonal
-    # the pair-length products in chunks: the temporaries stay small (measured on the
-    # 0.75 mm dam break's matrix, 3.7 million non-zeros: 111 MB of transient memory
-    # with whole-length arrays); the same operations, so the same result
-    weak = np.empty(nnz, dtype=bool)
-    t = None
-    for a in range(0, nnz, SPARSIFY_CHUNK):
-        b = min(a + SPARSIFY_CHUNK, nnz)
-        t = np.take(row_max, rows[a:b])
+    blocks = _row_blocks(indptr, SPARSIFY_CHUNK)
+
+    def block(r0, r1, magnitudes=True):
+        a, b = int(indptr[r0]), int(indptr[r1])
+        rows = np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
+        diagonal = rows == cols[a:b]
+        magnitude = None
+        if magnitudes:
+            magnitude = np.abs(data[a:b])
+            magnitude[diagonal] = 0.0
+        return a, b, rows, diagonal, magnitude
+
+    # every row holds its diagonal, so no row is empty
+    row_max = np.empty(n)
+    for r0, r1 in blocks:
+        a, _, _, _, magnitude = block(r0, r1)
+        row_max[r0:r1] = np.maximum.reduceat(magnitude, indptr[r0:r1] - a)
+    keep = np.empty(len(data), dtype=bool)
+    extra = np.zeros(n)
+    for r0, r1 in blocks:
+        a, b, rows, diagonal, magnitude = block(r0, r1)
+        t = np.take(row_max, rows)
         t *= np.take(row_max, cols[a:b])
         np.sqrt(t, out=t)
         t *= drop
-        np.less(magnitude[a:b], t, out=weak[a:b])
-    del magnitude, t
-    weak &= ~diagonal
-    # a row that would keep no coupling is left whole
-    strong = np.add.reduceat((~weak & ~diagonal).view(np.int8), indptr[:-1], dtype=np.int64)
-    if (strong == 0).any():
-        weak &= np.take(strong > 0, rows)
-    extra = np.bincount(rows[weak], data[weak], minlength=n)
-    keep = ~weak
-    del weak, rows
+        weak = magnitude < t
+        weak &= ~diagonal
+        # a row that would keep no coupling is left whole
+        strong = np.add.reduceat((~weak & ~diagonal).view(np.int8), indptr[r0:r1] - a, dtype=np.int64)
+        if (strong == 0).any():
+            weak &= np.take(strong > 0, rows - r0)
+        extra[r0:r1] = np.bincount(rows[weak] - r0, data[a:b][weak], minlength=r1 - r0)
+        np.logical_not(weak, out=keep[a:b])
     new_indptr = np.zeros(n + 1, dtype=indptr.dtype)
     np.cumsum(np.add.reduceat(keep.view(np.int8), indptr[:-1], dtype=np.int64), out=new_indptr[1:])
-    values = data[keep]
-    # one diagonal entry per row, in row order, and it is always kept
-    values[diagonal[keep]] += extra
-    return sp.csr_matrix((values, cols[keep], new_indptr), shape=matrix.shape)
+    values = np.empty(int(new_indptr[-1]))
+    new_cols = np.empty(int(new_indptr[-1]), dtype=cols.dtype)
+    for r0, r1 in blocks:
+        a, b, _, diagonal, _ = block(r0, r1, magnitudes=False)
+        k = keep[a:b]
+        o0, o1 = int(new_indptr[r0]), int(new_indptr[r1])
+        v = data[a:b][k]
+        # one diagonal entry per row, in row order, and it is always kept
+        v[diagonal[k]] += extra[r0:r1]
+        values[o0:o1] = v
+        new_cols[o0:o1] = cols[a:b][k]
+    return sp.csr_matrix((values, new_cols, new_indptr), shape=matrix.shape)
 
 
 SPARSIFY_CHUNK = 1 << 18
@@ -260,14 +312,26 @@ class AmgCg:
         # generator): seed it for the build so that runs are reproducible bit for bit
         saved = np.random.get_state()
         np.random.seed(20120101)
+        # the old hierarchy goes before the new one is built (it held 27 MB on the 0.75 mm
+        # dam break, at the step's peak of memory)
+        self.ml = None
         try:
+            fine = sparsified(matrix, self.drop)
+            # the finest level's strength of connection is the matrix itself: pyamg's
+            # 'symmetric' measure at its default theta = 0 keeps every entry, and its
+            # standard aggregation reads only the pattern, so the hierarchy is the same
+            # (tested), without the scaled copy and its transients (on the 0.75 mm dam
+            # break's matrix, the build's peak 62 -> 44 MB above its input, 181/187 ->
+            # 175/167 ms); the coarser levels keep pyamg's own
+            strength = [("predefined", {"C": fine}), ("symmetric", {"theta": 0.0})]
             # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
             # correction: a symmetric V-cycle (as CG needs) at half the cost of pyamg's
             # default symmetric sweeps; measured fewer SpMV-equivalents per step here
             self.ml = pyamg.smoothed_aggregation_solver(
-                sparsified(matrix, self.drop), symmetry="symmetric", max_coarse=500,
+                fine, strength=strength, symmetry="symmetric", max_coarse=500,
                 presmoother=("gauss_seidel", {"sweep": "forward"}),
                 postsmoother=("gauss_seidel", {"sweep": "backward"}))
+            del fine
         finally:
             np.random.set_state(saved)
         self.age = 0

@@ -376,7 +376,8 @@ class MpsSolver:
         """``<lap u>`` of the fluid particles from the last Laplacian system's pairs and
         weights (the same pairs as the viscosity's: fluid and wall, no dummies)."""
         n = pattern.n
-        weights = pattern.matrix(w, np.zeros(n))
+        # read only: it may share the pattern's index arrays
+        weights = pattern.matrix(w, np.zeros(n), compactable=False)
         u = self.velocity[:n]
         row_sum = np.asarray(weights.sum(axis=1)).ravel()
         lap = weights @ u - row_sum[:, None] * u

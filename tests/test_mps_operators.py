@@ -221,8 +221,9 @@ def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight):
     assert lap.dx is None and lap.r is None
     np.testing.assert_array_equal(lap.w_lap, full.w_lap)
     assert len(small.i) == np.count_nonzero(full.w_small) > 0
-    for name in ("i", "j", "dx", "r2", "r", "w_small", "w_lap"):
+    for name in ("i", "j", "dx", "r2", "r", "w_small"):
         np.testing.assert_array_equal(getattr(small, name), getattr(expected, name), err_msg=name)
+    assert small.w_lap is None   # the Laplacians run over the whole list
 
 
 def test_neighbour_list_puts_pairs_with_dummies_last():

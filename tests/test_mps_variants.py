@@ -149,3 +149,28 @@ def test_particles_behind_a_wall_face_are_mirrored_back():
         np.testing.assert_allclose(s.velocity[k_wall], [e * 1.0, 0.5], atol=1e-12)
         np.testing.assert_allclose(s.velocity[k_baffle], [-e * 2.0, 0.0], atol=1e-12)
         np.testing.assert_array_equal(s.position[k_free], before)
+
+
+@pytest.mark.parametrize("drop", [0.0, 0.25])
+def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
+    """AmgCg hands pyamg the (sparsified) matrix as the finest level's strength of
+    connection instead of letting it compute its 'symmetric' measure at theta = 0, which
+    keeps every entry: the hierarchy must be the same, level by level, bit for bit."""
+    import pyamg  # noqa: PLC0415
+    from mps.pressure import AmgCg, sparsified  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:   # 5,500 unknowns: three levels (max_coarse 500)
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    a = kept["matrix"]
+    solver = AmgCg(drop=drop)
+    solver._build(a)
+    np.random.seed(20120101)
+    ref = pyamg.smoothed_aggregation_solver(sparsified(a, drop), symmetry="symmetric", max_coarse=500,
+                                            presmoother=("gauss_seidel", {"sweep": "forward"}),
+                                            postsmoother=("gauss_seidel", {"sweep": "backward"}))
+    assert len(solver.ml.levels) == len(ref.levels) >= 2
+    for mine, theirs in zip(solver.ml.levels, ref.levels):
+        for name in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(mine.A, name), getattr(theirs.A, name))
+    for mine, theirs in zip(solver.ml.levels[:-1], ref.levels[:-1]):
+        np.testing.assert_array_equal(mine.P.toarray(), theirs.P.toarray())
