@@ -273,6 +273,37 @@ def sparsified(matrix, drop: float):
 SPARSIFY_CHUNK = 1 << 18
 
 
+def v_cycle(ml, b: np.ndarray) -> np.ndarray:
+    """One V-cycle of the pyamg hierarchy ``ml`` from a zero guess: exactly what
+    ``ml.aspreconditioner(cycle="V")`` applies (the same smoothers, transfers and
+    coarse solve, in the same order: bit-identical, tested), without the residual norms
+    ``ml.solve`` computes before and after the cycle (two products with the finest
+    matrix per application, one of them with the zero vector).  Measured on the 0.75 mm
+    dam break (8 steps, profiled): 446 sparse products, about 56 a step, most of them
+    those norms."""
+    levels = ml.levels
+    if len(levels) == 1:
+        return ml.coarse_solver(levels[0].A, b)
+    x = np.zeros_like(b)
+    _descend(ml, 0, x, b)
+    return x
+
+
+def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
+    level = ml.levels[lvl]
+    A = level.A
+    level.presmoother(A, x, b)
+    residual = b - A @ x
+    coarse_b = level.R @ residual
+    coarse_x = np.zeros_like(coarse_b)
+    if lvl == len(ml.levels) - 2:
+        coarse_x[:] = ml.coarse_solver(ml.levels[-1].A, coarse_b)
+    else:
+        _descend(ml, lvl + 1, coarse_x, coarse_b)
+    x += level.P @ coarse_x
+    level.postsmoother(A, x, b)
+
+
 class AmgCg:
     """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg), warm-started.
 
@@ -337,18 +368,24 @@ class AmgCg:
         self.age = 0
         self.rebuilds += 1
 
+    def preconditioner(self) -> spla.LinearOperator:
+        """The hierarchy's V-cycle as an operator (:func:`v_cycle`)."""
+        ml = self.ml
+        A = ml.levels[0].A
+        return spla.LinearOperator(A.shape, matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=A.dtype)
+
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
         rebuilt = self.ml is None or self.age >= self.reuse
         if rebuilt:
             self._build(matrix)
         t1 = time.perf_counter()
-        x, it, res, info = _cg(matrix, rhs, x0, self.ml.aspreconditioner(cycle="V"), tol, maxiter)
+        x, it, res, info = _cg(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
         if not rebuilt and (info != 0 or it > 2 * self.base_iterations + 2):
             t2 = time.perf_counter()
             self._build(matrix)
             t1 += time.perf_counter() - t2
-            x, it2, res, info = _cg(matrix, rhs, x, self.ml.aspreconditioner(cycle="V"), tol, maxiter)
+            x, it2, res, info = _cg(matrix, rhs, x, self.preconditioner(), tol, maxiter)
             it, rebuilt = it + it2, True
         if rebuilt:
             self.base_iterations = it

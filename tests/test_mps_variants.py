@@ -174,3 +174,24 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
             np.testing.assert_array_equal(getattr(mine.A, name), getattr(theirs.A, name))
     for mine, theirs in zip(solver.ml.levels[:-1], ref.levels[:-1]):
         np.testing.assert_array_equal(mine.P.toarray(), theirs.P.toarray())
+
+
+@pytest.mark.parametrize("spacing, max_coarse, levels", [(None, 500, 1), (0.003, 500, 2), (0.003, 50, 3)])
+def test_v_cycle_is_pyamgs_preconditioner(spacing, max_coarse, levels):
+    """mps.pressure.v_cycle applies pyamg's V-cycle without its residual norms: the result
+    must be pyamg's own aspreconditioner's, bit for bit, with one, two and more levels."""
+    import pyamg  # noqa: PLC0415
+    from mps.pressure import sparsified, v_cycle  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    if spacing is None:
+        a = _pressure_matrix()   # 414 unknowns: one level
+    else:
+        with last_pressure_matrix() as kept:
+            MpsSolver(load_case("dambreak-koshizuka-oka", [f"mps.spacing={spacing}"])).step()
+        a = kept["matrix"]
+    ml = pyamg.smoothed_aggregation_solver(sparsified(a, 0.25), symmetry="symmetric", max_coarse=max_coarse,
+                                           presmoother=("gauss_seidel", {"sweep": "forward"}),
+                                           postsmoother=("gauss_seidel", {"sweep": "backward"}))
+    assert len(ml.levels) >= levels and (levels > 1 or len(ml.levels) == 1)
+    b = np.random.default_rng(3).standard_normal(a.shape[0])
+    np.testing.assert_array_equal(v_cycle(ml, b), ml.aspreconditioner(cycle="V") @ b)
