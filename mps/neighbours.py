@@ -45,30 +45,47 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     list's offsets and distances:
     the pairs beyond the small radius (about seven in eight in 3D, three in four in
     2D) only need their Laplacian weight, so their
-    distances are accumulated one coordinate at a time (one pair-length buffer) and the
+    distances are accumulated one coordinate at a time, block by block, and the
     offsets are gathered for the small subset alone.  The same floating-point
     operations in the same order as :func:`make_pairs`: identical arrays.  Measured
     (thesis-surge 3D at 10 mm, 8.8 million pairs): the full list's 56 bytes per pair
     fall to 8 (its weights), about 420 MB.  ``n_head``: see :class:`Pairs`."""
-    r = None
-    for d in range(positions.shape[1]):
-        column = np.ascontiguousarray(positions[:, d])
-        diff = np.take(column, j)
-        diff -= np.take(column, i)
-        diff *= diff
-        if r is None:
-            r = diff
-        else:
-            r += diff
-    np.sqrt(r, out=r)
-    near = np.flatnonzero(r < re_small)
-    w_near = weight(r[near], re_small)
-    keep = np.flatnonzero(w_near > 0)
-    if len(keep) < len(near):
-        near, w_near = near[keep], w_near[keep]
-    del keep
-    w_lap = weight(r, re_lap)
-    del r
+    m = len(i)
+    columns = [np.ascontiguousarray(positions[:, d]) for d in range(positions.shape[1])]
+    w_lap = np.empty(m)
+    near_parts, w_parts = [], []
+    r = diff = None
+    # in blocks of PAIR_CHUNK pairs, so that the temporaries stay in the core's cache;
+    # the same elementwise operations, so the same arrays whatever the block (tested).
+    # Measured in one process, 4 calls each: the 0.75 mm dam break's list (2.3 million
+    # pairs) 40-44 ms whole, 36-37 ms in blocks of 2^16; thesis-surge 3D at 10 mm
+    # (8.8 million) 218-227 against 153-157 ms (2^15 the same, 2^18 172-178)
+    for a in range(0, m, PAIR_CHUNK):
+        b = min(a + PAIR_CHUNK, m)
+        ia, ja = i[a:b], j[a:b]
+        r = None
+        for column in columns:
+            diff = np.take(column, ja)
+            diff -= np.take(column, ia)
+            diff *= diff
+            if r is None:
+                r = diff
+            else:
+                r += diff
+        np.sqrt(r, out=r)
+        near = np.flatnonzero(r < re_small)
+        w_near = weight(r[near], re_small)
+        keep = np.flatnonzero(w_near > 0)
+        if len(keep) < len(near):
+            near, w_near = near[keep], w_near[keep]
+        near += a
+        near_parts.append(near)
+        w_parts.append(w_near)
+        w_lap[a:b] = weight(r, re_lap)
+    del r, diff
+    near = np.concatenate(near_parts) if near_parts else np.zeros(0, dtype=np.intp)
+    w_near = np.concatenate(w_parts) if w_parts else np.zeros(0)
+    del near_parts, w_parts
     si, sj = i[near], j[near]
     dx = rows(positions, sj)
     dx -= rows(positions, si)
@@ -91,6 +108,9 @@ def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
     w_small = np.zeros_like(r)
     w_small[near] = weight(r[near], re_small)
     return Pairs(i, j, dx, r2, r, w_small, weight(r, re_lap))
+
+
+PAIR_CHUNK = 1 << 16
 
 
 class NeighbourList:

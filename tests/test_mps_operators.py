@@ -203,12 +203,16 @@ def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
     assert nl.skin == 0.3
 
 
+@pytest.mark.parametrize("chunk", [1 << 18, 7])
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
-def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight):
+def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight, chunk, monkeypatch):
     """The step's pair_lists (no offsets beyond the small radius) gives exactly the arrays
-    of make_pairs followed by small_subset, on a disordered cloud with a coincident pair."""
+    of make_pairs followed by small_subset, on a disordered cloud with a coincident pair,
+    in one block of pairs and in many."""
+    import mps.neighbours  # noqa: PLC0415
     from mps.neighbours import pair_lists, small_subset
+    monkeypatch.setattr(mps.neighbours, "PAIR_CHUNK", chunk)
     rng = np.random.default_rng(7)
     pos = lattice(12 if dim == 2 else 7, dim) + rng.normal(0, 0.15 * L0, size=(12**2 if dim == 2 else 7**3, dim))
     pos[1] = pos[0]   # distance 0: the floored r2
