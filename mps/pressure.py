@@ -282,6 +282,7 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
     dam break (8 steps, profiled): 446 sparse products, about 56 a step, most of them
     those norms."""
     levels = ml.levels
+    b = np.asarray(b, dtype=levels[0].A.dtype)   # pyamg's smoothers need one dtype
     if len(levels) == 1:
         return ml.coarse_solver(levels[0].A, b)
     x = np.zeros_like(b)
