@@ -318,26 +318,8 @@ class AmgCg:
     0.35 needs 16 / 27 iterations and is slower again.
 
     The hierarchy is reused for up to ``reuse`` steps (the matrix keeps its size and
-    changes slowly), and whenever :meth:`invalidate` is called (checkpoints).  It is
-    rebuilt earlier by the rent-or-buy rule: once the iterations that the reused
-    hierarchy has cost beyond the first solve's (its base) add up to the price of a
-    build, ``BUILD_IN_ITERATIONS``; such a rule pays at most twice what the best
-    schedule would.  The price is counted in iterations, not seconds, so that the
-    schedule, and so the results, do not depend on the machine's load.  A solve that
-    does not converge with a reused hierarchy is continued with a new one.
-
-    Measured before this rule (thesis-surge 3D at 10 mm, 14 steps from rest): 12
-    iterations on a fresh hierarchy, 17 one step later, 19-23 for the next seven; the
-    old rule (rebuild when the count doubled, the base then taken from that step's two
-    solves together) waited for the age limit.  ``slosh bench mps thesis-surge
-    --resolutions 0.01 --steps 10`` with ``mps.preconditioner_reuse`` 8, 1, 2 and 4:
-    2,199, 1,979, 1,786 and 1,710 ms per step (20.6, 11.4, 14.0 and 16.9 iterations);
-    in 2D (the 0.75 mm dam break) the count stays at 12 over the eight steps."""
-
-    # a build of the hierarchy costs about as much as this many CG iterations: measured
-    # (setup against solve time per iteration, one process) 167 / 14 ms on the 0.75 mm
-    # dam break, 606 / 48 ms on thesis-surge 3D at 10 mm, 88 / 7.6 ms at 15 mm
-    BUILD_IN_ITERATIONS = 12
+    changes slowly); it is rebuilt earlier when the iteration count doubles, and
+    whenever :meth:`invalidate` is called (checkpoints)."""
 
     name = "amg-cg"
 
@@ -347,7 +329,6 @@ class AmgCg:
         self.ml = None
         self.age = 0
         self.base_iterations = 0
-        self.excess = 0     # iterations beyond the base since the last build
         self.rebuilds = 0
 
     @classmethod
@@ -396,25 +377,19 @@ class AmgCg:
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
-        rebuilt = self.ml is None or self.age >= self.reuse or self.excess >= self.BUILD_IN_ITERATIONS
+        rebuilt = self.ml is None or self.age >= self.reuse
         if rebuilt:
             self._build(matrix)
         t1 = time.perf_counter()
         x, it, res, info = _cg(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
+        if not rebuilt and (info != 0 or it > 2 * self.base_iterations + 2):
+            t2 = time.perf_counter()
+            self._build(matrix)
+            t1 += time.perf_counter() - t2
+            x, it2, res, info = _cg(matrix, rhs, x, self.preconditioner(), tol, maxiter)
+            it, rebuilt = it + it2, True
         if rebuilt:
-            self.base_iterations, self.excess = it, 0
-        else:
-            self.excess += max(it - self.base_iterations, 0)
-            if info != 0:
-                # no convergence with the reused hierarchy: go on from x with a new one
-                # (its base, from this continued solve, is low: the rule errs towards
-                # building early)
-                t2 = time.perf_counter()
-                self._build(matrix)
-                t1 += time.perf_counter() - t2
-                x, it2, res, info = _cg(matrix, rhs, x, self.preconditioner(), tol, maxiter)
-                it, rebuilt = it + it2, True
-                self.base_iterations, self.excess = it2, 0
+            self.base_iterations = it
         self.age += 1
         return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
 
