@@ -37,21 +37,32 @@ ALL_METHODS = ("mps", "vof", "linear")
 
 # --quick: coarse resolutions and a shorter record, so that the README's main command
 # `slosh verify spheric10-lateral-water --quick` finishes in under 10 minutes on 2 cores.
-# 6.0 s covers the experiment's first three impacts (2.37, 4.07, 5.67 s).  The MPS step is
-# fixed at 0.5 ms: measured at 10 mm spacing, the adaptive (Courant) step collapsed below
-# 1e-5 s at the first impact (a few splash particles at 15-25 m/s) and a fixed 1 ms step
-# lost a particle through the floor at 1.9 s; 0.5 ms ran through.
+# 6.0 s covers the experiment's first three impacts (2.37, 4.07, 5.67 s).
 QUICK = {
-    "spheric10-lateral-water": {"mps.spacing": 0.01, "mps.dt": 0.0005, "vof.cell_size": 0.01, "run.duration": 6.0},
+    "spheric10-lateral-water": {"mps.spacing": 0.01, "vof.cell_size": 0.01, "run.duration": 6.0},
 }
+# The MPS step under --quick, by case and scheme; absent, the scheme's own (adaptive Courant)
+# step.  At 10 mm on spheric10-lateral-water the MLParticle-SJTU defaults (Courant 0.1) had
+# their adaptive step collapse below 1e-5 s at the first impact (a few splash particles at
+# 15-25 m/s), and a fixed 1 ms step lost a particle through the floor at 1.9 s; 0.5 ms ran
+# through.  `stabilised` is the other way round (measured 2026-12-14 at 1dd4028 and at
+# 9e07cb8 alike): the fixed 0.5 ms step diverged at t = 4.87 s (a particle at 497 m/s),
+# while its adaptive step (Courant 0.2) ran the 6 s in 47.9 s, 7,160 steps, and 7.6 s in four
+# runs of four that differed by round-off (`slosh bench --vs-error`).
+QUICK_MPS_DT = {("spheric10-lateral-water", "mlparticle-sjtu"): 0.0005}
 
 
 def quick_overrides(case) -> dict:
-    """Coarse settings for any case: the case's own entry in :data:`QUICK`, else twice
+    """Coarse settings for any case: the case's own entry in :data:`QUICK` (with its MPS
+    step for the case's scheme, :data:`QUICK_MPS_DT`), else twice
     the MPS spacing (capped so that the depth keeps 8 particles), VOF cells of that size,
     and at most three excitation periods (3 s without excitation)."""
     if case.name in QUICK:
-        return dict(QUICK[case.name])
+        quick = dict(QUICK[case.name])
+        dt = QUICK_MPS_DT.get((case.name, case.mps.scheme))
+        if dt is not None:
+            quick["mps.dt"] = dt
+        return quick
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
     spacing = min(2 * case.mps.spacing, smallest / 8)
     period = compare.excitation_period(case.to_dict())
@@ -135,7 +146,8 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None)
 def main(args) -> int:
     if getattr(args, "verbose", 0) < 2:  # finite-element assembly logs every matrix at INFO
         logging.getLogger("skfem").setLevel(logging.WARNING)
-    base = load_case(args.case)
+    # the quick settings depend on the scheme, which --set may choose
+    base = load_case(args.case, list(args.set))
     overrides = [f"{k}={v}" for k, v in quick_overrides(base).items()] if args.quick else []
     overrides += list(args.set)
     case = load_case(args.case, overrides)

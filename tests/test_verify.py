@@ -151,6 +151,9 @@ def test_quick_settings_and_support_rules():
     case = load_case(CASE)
     assert verify.quick_overrides(case) == {"mps.spacing": 0.01, "mps.dt": 0.0005, "vof.cell_size": 0.01,
                                            "run.duration": 6.0}
+    # stabilised keeps its adaptive step (the fixed 0.5 ms one diverged at 4.87 s)
+    assert verify.quick_overrides(load_case(CASE, ["mps.scheme=stabilised"])) == {
+        "mps.spacing": 0.01, "vof.cell_size": 0.01, "run.duration": 6.0}
     small = load_case("thesis-surge-2d", ["motion.amplitude=0.002"])  # epsilon = 0.018
     assert verify.support(small, "linear")[0]
     assert not verify.support(load_case("thesis-surge-2d"), "linear")[0]  # epsilon = 0.53
