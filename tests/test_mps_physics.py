@@ -22,12 +22,12 @@ SCHEMES = ["mlparticle-sjtu", "stabilised"]
 
 # (test, scheme) -> measured value that misses the criterion (2026-12-14)
 FINDINGS = {
-    ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.3 % below rho g h (949 Pa): "
+    ("hydrostatic_bottom_pressure", "stabilised"): "the bottom probe reads 3.1 % below rho g h (950 Pa; 3.3 %, 949 Pa, in an earlier session): "
     "the shifted lattice expands (measured with the first shifting: surface 0.1014 m, not 0.1, the pressure "
     "3.8 mm of head below hydrostatic under it, 95 surface particles against 80 in the top row); "
     "-1.7 % at 2.5 mm (40 particles over the depth): the error halves with the spacing "
     "(mlparticle-sjtu: -0.6 %)",
-    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.71 sqrt(g h) within 1 s with the fluid re-sorted "
+    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.73 sqrt(g h) within 1 s with the fluid re-sorted "
     "every 100 steps (0.87 and 0.70 in earlier sessions: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
     ("still_tank_max_speed", "stabilised"): "max speed 0.17 sqrt(g h) within 1 s with the fluid re-sorted every "
@@ -44,7 +44,7 @@ FINDINGS = {
     ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2 "
     "(14 % for 2 <= t sqrt(2g/a) < 3): interFoam at the same resolution leads it by 13-18 % and agrees with "
     "this scheme to 1.3 % (test_dambreak_front_agrees_with_vof)",
-    ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 12 % short of the linear period "
+    ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 13 % short of the linear period (0.753 against 0.868 s) "
     "and the wave decays in 1.2 s",
 }
 
@@ -241,7 +241,7 @@ def test_free_sloshing_starts_at_the_case_amplitude(free_sloshing):
 
 def test_free_sloshing_period_regression_guard(free_sloshing):
     scheme, period, closed, decay, _ = free_sloshing
-    # A regression guard for both schemes.  Measured on 2026-12-14: -12 %, decay 1.2 s
+    # A regression guard for both schemes.  Measured on 2026-12-14: -13 %, decay 1.2 s
     # (mlparticle-sjtu) and -1.0 %, decay 15 s (stabilised); 15 % and a decay longer
     # than one period guard against a scheme that stops oscillating altogether.
     assert abs(period / closed - 1) < 0.15, f"period {period:.4f} s vs closed form {closed:.4f} s"
