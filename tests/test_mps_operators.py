@@ -106,16 +106,23 @@ def test_asymmetry_zero_inside_and_f0_on_flat_surface():
     assert np.all(f[top][:, 1] > 0)
 
 
-def test_gradient_correction_restores_linear_gradient_at_a_surface():
+@pytest.mark.parametrize("gradient", sorted(ops.GRADIENTS))
+def test_surface_row_gets_half_the_hydrostatic_gradient_until_corrected(gradient):
+    """A hydrostatic field zero on the top row (the free surface's Dirichlet P = 0):
+    every gradient model gives the top row exactly half of the vertical gradient,
+    because the rows below hold half of the kernel's sum of d_y^2 / r^2 w and the
+    row's own pairs (d_y = 0) none of it; the factor does not depend on the spacing,
+    so neither does the surface particles' net 0.5 g downward (the free-sloshing
+    period of the uncorrected defaults does not converge: tests/test_mps_physics.py).
+    The corrective matrix of Khayyer & Gotoh makes it exact."""
     pos, pairs, ref = lattice_setup("zhang-wan-2011")
     a = np.array([0.0, -9810.0])
     field = pos @ a - (pos @ a).min()
-    grad = ops.GRADIENTS["naive"](pairs, field, ref.n0, len(pos))
+    grad = ops.GRADIENTS[gradient](pairs, field, ref.n0, len(pos))
     corrected = np.einsum("nij,nj->ni", ops.correction_matrix(pairs, ref.n0, len(pos)), grad)
     top = (pos[:, 1] == pos[:, 1].max()) & (np.abs(pos[:, 0] - pos[:, 0].mean()) < 5 * L0)
-    # the truncated kernel underestimates the gradient at the surface; the corrective matrix
-    # of Khayyer & Gotoh makes it exact for a linear field (1e-9: round-off)
-    assert np.all(np.abs(grad[top][:, 1] - a[1]) > 0.2 * abs(a[1]))
+    # the half is exact by the lattice's symmetry: 1e-9 relative is round-off
+    np.testing.assert_allclose(grad[top][:, 1], 0.5 * a[1], rtol=1e-9)
     np.testing.assert_allclose(corrected[top], np.broadcast_to(a, corrected[top].shape), rtol=1e-9, atol=1e-6)
 
 

@@ -47,7 +47,12 @@ FINDINGS = {
     "(14 % for 2 <= t sqrt(2g/a) < 3): interFoam at the same resolution leads it by 13-18 % and agrees with "
     "this scheme to 1.3 % (test_dambreak_front_agrees_with_vof)",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 13 % short of the linear period (0.756 against 0.868 s, "
-    "2026-12-15; 0.753 before) and the wave decays in 1.3 s",
+    "2026-12-15; 0.753 before) and the wave decays in 1.3 s.  Measured 2026-12-15 (one run each): the error does not "
+    "fall with the spacing (-12.6 % at 5 mm, 40 particles over the depth), nor with the step (Courant 0.05: -14.8 %) "
+    "or the source term (gamma 0: -14.7 %); with the gradient correction -5.0 %, with koshizuka-1998 -5.8 %.  Every "
+    "uncorrected gradient gives a free-surface particle exactly half the hydrostatic support, at any spacing "
+    "(test_surface_row_gets_half_the_hydrostatic_gradient_until_corrected): the surface layer is pulled down by a "
+    "net 0.5 g.  The stabilised scheme with Tanaka's gradient (corrected) reads -0.9 %, without its correction -7.9 %",
 }
 
 
