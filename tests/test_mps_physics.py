@@ -51,8 +51,8 @@ FINDINGS = {
     "fall with the spacing (-12.6 % at 5 mm, 40 particles over the depth), nor with the step (Courant 0.05: -14.8 %) "
     "or the source term (gamma 0: -14.7 %); with the gradient correction -5.0 %, with koshizuka-1998 -5.8 %.  Every "
     "uncorrected gradient gives a free-surface particle exactly half the hydrostatic support, at any spacing "
-    "(test_surface_row_gets_half_the_hydrostatic_gradient_until_corrected): the surface layer is pulled down by a "
-    "net 0.5 g.  The stabilised scheme with Tanaka's gradient (corrected) reads -0.9 %, without its correction -7.9 %",
+    "(test_surface_row_gets_half_the_hydrostatic_gradient_until_corrected): in the hydrostatic state each surface "
+    "particle is left with a net 0.5 g downward.  The stabilised scheme with Tanaka's gradient (corrected) reads -0.9 %, without its correction -7.9 %",
 }
 
 
