@@ -39,7 +39,11 @@ FINDINGS = {
     "0.005 and the 99th percentile at 0.05 sqrt(g h); the largest speeds sit in a steady circulation beside "
     "each side wall (time-mean surface drift away from the wall 0.057 sqrt(g h), rising along it), the noise "
     "saturates at an rms of 0.017 sqrt(g h) by 1.5 s, and removing the walls above the liquid leaves the "
-    "peak at 0.168",
+    "peak at 0.168.  Measured 2026-12-15 (one 1 s run each, stepping the solver): the surface flags flicker "
+    "0.17 times a step, half of it in the row below the surface (11 of the lattice's 12 neighbours, against "
+    "beta_count 0.85 x 12 = 10.2); beta_count 0.8 and 0.75 cut the flicker to 0.08 and 0.06 and the peak from 0.22 "
+    "to 0.13 and 0.10, a test on the smallest eigenvalue of the correction matrix (0.5 on a flat surface, 1 inside) "
+    "at 0.75 or 0.65 to 0.16 and 0.12: the flicker is a part of the peak, not all of it",
     ("dambreak_front_whole_range", "mlparticle-sjtu"): "the front leads Martin & Moyce by up to 20 % at "
     "t sqrt(2g/a) ~ 1.2 (the experiment's gate opening delays the early collapse): interFoam at the same "
     "resolution leads it by 13-18 % and agrees with this scheme to 2.4 % (test_dambreak_front_agrees_with_vof)",
