@@ -345,7 +345,16 @@ class AmgCg:
     (``stabilised``, 7.6 s, 4 realisations, the two commits side by side) 116-126 s a
     run against 118-134 s, 4.24 against 4.18 ms of solve per step, 15.0 against 15.6
     iterations, 1,750-1,850 builds against 1,490-1,570.  The 2D dam break's 30 steps
-    from rest never reach the price (12.0 iterations either way)."""
+    from rest never reach the price (12.0 iterations either way).
+
+    The age limit ``reuse`` (8) matters from rest only (2026-12-15, one core each): the
+    dam break's 48 steps from rest with ``mps.preconditioner_reuse`` 8, 16 and 32 took
+    79.0-81.6, 76.0-76.2 and 67.1-73.6 ms per step at 1.5 mm and 367-398, 328-360 and
+    319-347 ms at 0.75 mm (two alternated rounds, 11.9 and 12.0 iterations every time),
+    but spheric10-lateral-water at 8 mm (``stabilised``, 7.6 s) took 116.7, 107.6 and
+    118.5 s (9.75, 9.85 and 9.96 ms per step; 1,848, 1,584 and 1,641 builds): in a
+    developed flow the rule, not the age, sets the builds, so raising the limit would
+    flatter the benchmark from rest alone, and it stays at 8."""
 
     # a build of the hierarchy costs about as much as this many CG iterations: measured
     # 2026-12-14 (one captured system per case, median of 5 builds against 5 solves per
