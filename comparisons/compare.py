@@ -96,11 +96,9 @@ def cycle_period(case: dict) -> float:
     period = excitation_period(case)
     if period:
         return period
-    tank, liquid = case.get("tank", {}), case.get("liquid", {})
-    if case.get("initial", {}).get("surface", "flat") != "flat" and "column" not in liquid:
-        k = math.pi / tank["length"]
-        depth = liquid.get("depth") or liquid["fill_ratio"] * tank["height"]
-        return 2 * math.pi / math.sqrt(liquid.get("gravity", 9.81) * k * math.tanh(k * depth))
+    if case.get("initial", {}).get("surface", "flat") != "flat" and "column" not in case.get("liquid", {}):
+        from slosh.case import first_natural_period_of  # noqa: PLC0415
+        return first_natural_period_of(case)
     return float(case.get("run", {}).get("duration", 1.0)) * 1.000001
 
 

@@ -52,9 +52,8 @@ def _hydrostatic_error(run) -> tuple[float, str]:
 
 def _period_error(run) -> tuple[float, str]:
     from comparisons.metrics import dominant_period  # noqa: PLC0415
-    c = run.manifest["case"]
-    k = math.pi / c["tank"]["length"]
-    closed = 2 * math.pi / math.sqrt(c["liquid"]["gravity"] * k * math.tanh(k * c["liquid"]["depth"]))
+    from slosh.case import first_natural_period_of  # noqa: PLC0415
+    closed = first_natural_period_of(run.manifest["case"])
     periods = [dominant_period(run.gauge_t, eta)["period_zero_crossing_s"] for eta in run.gauges.values()]
     return abs(float(np.nanmean(periods)) / closed - 1), "|period / linear period - 1|"
 

@@ -293,6 +293,15 @@ def first_natural_period(tank: Tank, depth: float, gravity: float, across: bool 
     return 2 * math.pi / math.sqrt(gravity * k * math.tanh(k * depth))
 
 
+def first_natural_period_of(case: dict) -> float:
+    """:func:`first_natural_period` of a resolved case as stored in ``run.json`` (plain
+    data: the tank with its baffles and chamfers, the liquid's depth or fill ratio)."""
+    tank = _build_tank(case["tank"])
+    liquid = case["liquid"]
+    depth = liquid.get("depth") or liquid["fill_ratio"] * tank.height
+    return first_natural_period(tank, depth, liquid.get("gravity", 9.81))
+
+
 # --------------------------------------------------------------------------- loading
 def case_path(name_or_path: str | Path) -> Path:
     """Resolve a case given by name (``spheric10-roof``) or by path."""

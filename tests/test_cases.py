@@ -36,6 +36,22 @@ def test_period_ratio_resolves_to_closed_form():
     assert case.motion.period == pytest.approx(t1, rel=1e-12)
 
 
+@pytest.mark.parametrize("overrides", [
+    [], ["tank.baffles=[{orientation='bottom', position=0.3, size=0.05}]"], ["liquid.depth=0.15"]])
+def test_natural_period_from_run_manifest_matches_the_case(overrides):
+    """Comparators read the case back from run.json as plain data; the first natural
+    period they derive from it is the case's own (baffles included: the baffled section's
+    comes from the finite-element modes, not the rectangle's closed form)."""
+    from slosh.case import first_natural_period, first_natural_period_of  # noqa: PLC0415
+    case = load_case("free-sloshing", overrides)
+    expected = first_natural_period(case.tank, case.depth, case.liquid.gravity)
+    assert first_natural_period_of(case.to_dict()) == pytest.approx(expected, rel=1e-12)
+    if case.tank.baffles:   # the baffle lowers the frequency: not the rectangle's period
+        k = math.pi / case.tank.length
+        rectangle = 2 * math.pi / math.sqrt(case.liquid.gravity * k * math.tanh(k * case.depth))
+        assert expected > 1.001 * rectangle
+
+
 def test_motion_table_in_degrees_with_source_notes(tmp_path):
     from slosh.motion import TankMotion, table_period
     t = np.arange(0.0, 6.0, 0.01)
