@@ -51,71 +51,129 @@ def _segments(*arrays):
 
 
 class CsrPattern:
-    """The CSR structure of a symmetric ``n x n`` matrix with entries at the half pairs
-    ``(pi, pj)``, their mirrors and the diagonal.
+    """The CSR structure of the strict half ``U`` of a symmetric ``n x n`` matrix
+    ``A = D + U + U^T``: one entry per half pair ``(pi, pj)`` (row ``pi``, column
+    ``pj``), the diagonal kept apart (:class:`SymmetricMatrix`).
 
     Built once per neighbour list (the Verlet list keeps its pairs for several
-    steps), then :meth:`matrix` fills it with one gather per step instead of a
-    COO-to-CSR conversion.  Duplicate pairs are not allowed.  ``pi`` and ``pj`` may be
-    tuples of segments; the values passed to :meth:`matrix` are then segmented alike."""
+    steps), then :meth:`matrix` fills it at every step.  The neighbour list's pairs
+    come sorted by ``i`` then ``j`` and the wall-wall pairs after them (rows of wall
+    particles, which follow the fluid's), so the pairs are already in CSR order and
+    their values are ``U``'s values as they stand: no map from pairs to entries is
+    kept (the full matrix's, int64 for both mirrors and the diagonal, held 37 MB on the
+    0.75 mm dam break).  Pairs in another order get one (``order``).  Duplicate pairs
+    are not allowed.  ``pi`` and ``pj`` may be tuples of segments; the values passed to
+    :meth:`matrix` are then segmented alike."""
 
     def __init__(self, pi, pj, n: int):
         pi, pj = _segments(pi, pj)
         m = sum(len(a) for a in pi)
-        size = 2 * m + n
-        # int32 coordinates written in place, segment by segment (no int64 concatenations:
-        # this build, at every rebuild of the neighbour list, set the run's peak memory)
-        rows = np.empty(size, dtype=np.int32)
-        cols = np.empty(size, dtype=np.int32)
+        counts = np.zeros(n, dtype=np.int64)
+        for a in pi:
+            counts += np.bincount(a, minlength=n)[:n]
+        indptr = np.zeros(n + 1, dtype=np.int32 if m < 2**31 - 1 else np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        indices = np.empty(m, dtype=indptr.dtype)
         start = 0
-        for a, b in zip(pi, pj):
-            stop = start + len(a)
-            rows[start:stop] = a
-            cols[start:stop] = b
-            rows[m + start:m + stop] = b
-            cols[m + start:m + stop] = a
-            start = stop
-        rows[2 * m:] = cols[2 * m:] = np.arange(n, dtype=np.int32)
-        # scipy's COO -> CSR conversion with the source position (1-based) as value
-        # gives the permutation in linear time (counting sort by row, then per row)
-        # (int32 values: 2m + n stays far below 2**31 even for 3D at 5 mm)
-        perm = sp.csr_matrix((np.arange(1, size + 1, dtype=np.int32), (rows, cols)), shape=(n, n))
-        del rows, cols
-        perm.sort_indices()
-        order = perm.data.astype(np.intp)
-        self.indices, self.indptr = perm.indices, perm.indptr
-        del perm
-        order -= 1
-        # both mirrors of a pair read the same value: index [offdiag, diag] directly
-        order[order >= m] -= m
-        # native integers, which numpy gathers with fastest: measured on the 0.75 mm dam
-        # break's pattern (4.3 million entries), 15-20 ms a gather, against 21-28 ms for an
-        # int32 order gathered through a native buffer (17 MB less)
-        self.order = order
+        for b in pj:
+            indices[start:start + len(b)] = b
+            start += len(b)
+        self.order = None if _in_csr_order(pi, pj, n) else self._sort(pi, pj, n, indices)
+        self.indices, self.indptr = indices, indptr
         self.n, self.m = n, m
         self.key = None
 
+    @staticmethod
+    def _sort(pi, pj, n, indices):
+        key = np.concatenate([a.astype(np.int64) * n + b for a, b in zip(pi, pj)])
+        order = np.argsort(key, kind="stable")
+        indices[:] = indices[order]
+        return order
+
     def gather(self, source: np.ndarray) -> np.ndarray:
-        """The CSR values from ``source``: the ``m`` half pairs' values, then the ``n``
-        diagonal values."""
-        return np.take(source, self.order)
+        """``U``'s CSR values from the ``m`` half pairs' values (in pair order)."""
+        return source if self.order is None else np.take(source, self.order)
 
-    def matrix(self, offdiag, diag: np.ndarray, compactable: bool = True) -> sp.csr_matrix:
+    def matrix(self, offdiag, diag: np.ndarray, compactable: bool = True) -> "SymmetricMatrix":
         """``offdiag``: the half pairs' values (an array, or a tuple of segments)."""
-        return self.csr(self.gather(np.concatenate([*_segments(offdiag)[0], diag])), compactable)
+        parts = _segments(offdiag)[0]
+        values = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        return SymmetricMatrix(self.upper(self.gather(values), compactable), diag)
 
-    def csr(self, values: np.ndarray, compactable: bool = True) -> sp.csr_matrix:
-        """The matrix with the CSR ``values`` (:meth:`gather`).  ``compactable``: it gets
-        its own index arrays, so that the caller may compact it in place
+    def upper(self, values: np.ndarray, compactable: bool = True) -> sp.csr_matrix:
+        """``U`` with the CSR ``values`` (:meth:`gather`).  ``compactable``: it gets its
+        own index arrays, so that the caller may compact it in place
         (``eliminate_zeros``); otherwise it shares the pattern's and must not be modified."""
         if compactable:
             return sp.csr_matrix((values, self.indices.copy(), self.indptr.copy()), shape=(self.n, self.n))
         return sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
 
 
+def _in_csr_order(pi, pj, n: int) -> bool:
+    """Whether the pairs, segment after segment, are sorted by row then column with no
+    repeats (then their values are already ``U``'s CSR values)."""
+    last = -1
+    for a, b in zip(pi, pj):
+        if len(a) == 0:
+            continue
+        key = a.astype(np.int64) * n + b
+        if key[0] <= last or (len(key) > 1 and not (np.diff(key) > 0).all()):
+            return False
+        last = int(key[-1])
+    return True
+
+
+class SymmetricMatrix(spla.LinearOperator):
+    """``A = D + U + U^T`` from its strict half ``U`` (CSR, one entry per pair) and its
+    diagonal ``D``: half the pressure matrix's entries and index arrays.  ``A @ x`` is
+    ``U x + U^T x + D x`` (``U^T`` a CSC view of ``U``, no copy), what CG and the
+    benchmark's sparse product use; :meth:`tocsr` gives the full matrix (the multigrid
+    build, the direct solver).  Measured on the 0.75 mm dam break's matrix (79,000
+    rows, 3.7 million entries): 2.29 ms per product against 1.99 ms for the full CSR
+    (one process)."""
+
+    def __init__(self, upper: sp.csr_matrix, diag: np.ndarray):
+        self.upper, self.lower, self.diag = upper, upper.T, diag
+        super().__init__(dtype=np.float64, shape=upper.shape)
+
+    @property
+    def nnz(self) -> int:
+        """Entries of the full matrix (both halves and the non-zero diagonal)."""
+        return 2 * self.upper.nnz + int(np.count_nonzero(self.diag))
+
+    def diagonal(self) -> np.ndarray:
+        return self.diag
+
+    def _matvec(self, x):
+        x = np.ravel(x)
+        y = self.upper @ x
+        y += self.lower @ x
+        y += self.diag * x
+        return y
+
+    def _rmatvec(self, x):
+        return self._matvec(x)
+
+    def _matmat(self, x):
+        y = self.upper @ x
+        y += self.lower @ x
+        y += self.diag[:, None] * x
+        return y
+
+    def _adjoint(self):
+        return self
+
+    def tocsr(self) -> sp.csr_matrix:
+        """The full matrix, CSR with sorted indices."""
+        full = (self.upper + self.lower + sp.diags_array(self.diag)).tocsr()
+        full.sort_indices()
+        return full
+
+
 def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coefficient):
-    """CSR matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
-    over the ``pattern.n`` candidates (the possible unknowns), filled into ``pattern``.
+    """The matrix of ``coefficient * (sum_j w_ij) P_i - coefficient * sum_{j unknown} w_ij P_j``
+    over the ``pattern.n`` candidates (the possible unknowns), filled into ``pattern``:
+    a :class:`SymmetricMatrix`.
 
     ``pi, pj, w``: half pairs (each once) between particles that enter the Laplacian,
     the pairs the pattern was built from (arrays, or tuples of segments); ``unknown``:
@@ -127,10 +185,9 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     n = pattern.n
     pi, pj, w = _segments(pi, pj, w)
     diag = np.zeros(n)
-    # the off-diagonal values, segment by segment, then the diagonal, in one buffer
-    # (no per-segment arrays and no concatenation: 18 MB less at the 0.75 mm dam
-    # break's assembly, the same values)
-    source = np.empty(pattern.m + n)
+    # the off-diagonal values, segment by segment, in one buffer (no per-segment arrays
+    # and no concatenation)
+    source = np.empty(pattern.m)
     start = 0
     for a, b, v in zip(pi, pj, w):
         diag += np.bincount(a, v, minlength=n)[:n]
@@ -142,13 +199,12 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
         values *= -coefficient
         start += len(v)
     known = ~unknown[:n]
-    source[pattern.m:] = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0,
-                                  coefficient * diag + diag_extra)
-    values = pattern.gather(source)
-    del source   # before the index arrays are copied: not both at once
-    matrix = pattern.csr(values)
-    matrix.eliminate_zeros()
-    return matrix
+    diag = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0,
+                    coefficient * diag + diag_extra)
+    upper = pattern.upper(pattern.gather(source))
+    del source
+    upper.eliminate_zeros()
+    return SymmetricMatrix(upper, diag)
 
 
 def unanchored(matrix, unknown: np.ndarray) -> np.ndarray:
@@ -159,7 +215,11 @@ def unanchored(matrix, unknown: np.ndarray) -> np.ndarray:
     # the matrix is symmetric, so its strongly connected components are the undirected
     # ones, and Pearce's algorithm needs no transposed copy (measured: 5.5 against
     # 8.9 ms on the 1.5 mm dam break's matrix, the same partition)
-    n_comp, labels = connected_components(matrix, directed=True, connection="strong")
+    if isinstance(matrix, SymmetricMatrix):
+        # one entry per pair: the weak components of U's directed graph are A's components
+        n_comp, labels = connected_components(matrix.upper, directed=True, connection="weak")
+    else:
+        n_comp, labels = connected_components(matrix, directed=True, connection="strong")
     diag = matrix.diagonal()
     rowsum = matrix @ np.ones(matrix.shape[0])
     anchored_rows = ~unknown | (rowsum > 1e-9 * np.abs(diag))
@@ -271,6 +331,67 @@ def sparsified(matrix, drop: float):
 
 
 SPARSIFY_CHUNK = 1 << 18
+
+
+def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
+    """:func:`sparsified` of the full matrix that ``matrix`` stands for, computed from
+    its half without forming the full matrix (which, built for it, set the step's peak
+    memory: 305 MB resident at the 0.75 mm dam break's first build, against 251 MB
+    before it).  The same couplings are kept and the same rows are left whole; the
+    diagonal's lumped sum is added in another order, so it agrees to round-off
+    (tested).  Worked in blocks of ``SPARSIFY_CHUNK`` entries of the half."""
+    if drop <= 0:
+        return matrix.tocsr()
+    upper, n = matrix.upper, matrix.shape[0]
+    indptr, cols, data = upper.indptr, upper.indices, upper.data
+    blocks = _row_blocks(indptr, SPARSIFY_CHUNK) if upper.nnz else []
+
+    def rows_of(r0, r1):
+        return np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
+
+    # the largest off-diagonal magnitude of every full row: its half-row and its column
+    row_max = np.zeros(n)
+    for r0, r1 in blocks:
+        a, b = int(indptr[r0]), int(indptr[r1])
+        magnitude = np.abs(data[a:b])
+        np.maximum.at(row_max, rows_of(r0, r1), magnitude)
+        np.maximum.at(row_max, cols[a:b], magnitude)
+    weak = np.empty(upper.nnz, dtype=bool)
+    strong = np.zeros(n, dtype=np.int64)
+    for r0, r1 in blocks:
+        a, b = int(indptr[r0]), int(indptr[r1])
+        rows = rows_of(r0, r1)
+        t = np.take(row_max, rows)
+        t *= np.take(row_max, cols[a:b])
+        np.sqrt(t, out=t)
+        t *= drop
+        w = weak[a:b]
+        np.less(np.abs(data[a:b]), t, out=w)
+        strong += np.bincount(rows[~w], minlength=n)
+        strong += np.bincount(cols[a:b][~w], minlength=n)
+    # a row that would keep no coupling is left whole (its mirror entries may still go)
+    whole = strong == 0
+    extra = np.zeros(n)
+    parts_r, parts_c, parts_v = [], [], []
+    for r0, r1 in blocks:
+        a, b = int(indptr[r0]), int(indptr[r1])
+        rows, c, v, w = rows_of(r0, r1), cols[a:b], data[a:b], weak[a:b]
+        in_row = ~w | np.take(whole, rows)       # a_ij kept in row i
+        in_col = ~w | np.take(whole, c)          # a_ji kept in row j
+        extra += np.bincount(rows[~in_row], v[~in_row], minlength=n)
+        extra += np.bincount(c[~in_col], v[~in_col], minlength=n)
+        parts_r += [rows[in_row], c[in_col].astype(np.int32)]
+        parts_c += [c[in_row].astype(np.int32), rows[in_col]]
+        parts_v += [v[in_row], v[in_col]]
+    diagonal = np.arange(n, dtype=np.int32)
+    parts_r.append(diagonal)
+    parts_c.append(diagonal)
+    parts_v.append(matrix.diag + extra)
+    r, c, v = np.concatenate(parts_r), np.concatenate(parts_c), np.concatenate(parts_v)
+    del parts_r, parts_c, parts_v
+    full = sp.csr_matrix((v, (r, c)), shape=(n, n))
+    full.sort_indices()
+    return full
 
 
 def v_cycle(ml, b: np.ndarray) -> np.ndarray:
@@ -393,7 +514,9 @@ class AmgCg:
         # dam break, at the step's peak of memory)
         self.ml = None
         try:
-            fine = sparsified(matrix, self.drop)
+            # from the half matrix: the full one is never formed
+            fine = sparsified_half(matrix, self.drop) if isinstance(matrix, SymmetricMatrix) \
+                else sparsified(matrix, self.drop)
             # the finest level's strength of connection is the matrix itself: pyamg's
             # 'symmetric' measure at its default theta = 0 keeps every entry, and its
             # standard aggregation reads only the pattern, so the hierarchy is the same
@@ -478,7 +601,8 @@ class Direct(_NoSetupKept):
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
-        lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A")
+        full = matrix.tocsr() if isinstance(matrix, SymmetricMatrix) else matrix
+        lu = spla.splu(full.tocsc(), permc_spec="MMD_AT_PLUS_A")
         t1 = time.perf_counter()
         x = lu.solve(rhs)
         res = float(np.linalg.norm(rhs - matrix @ x) / (np.linalg.norm(rhs) or 1.0))

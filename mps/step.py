@@ -379,7 +379,7 @@ class MpsSolver:
         # read only: it may share the pattern's index arrays
         weights = pattern.matrix(w, np.zeros(n), compactable=False)
         u = self.velocity[:n]
-        row_sum = np.asarray(weights.sum(axis=1)).ravel()
+        row_sum = weights @ np.ones(n)
         lap = weights @ u - row_sum[:, None] * u
         return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
 

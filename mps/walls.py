@@ -69,7 +69,14 @@ class PpeWalls(_Walls):
         # wall-wall pairs enter the one-sided Laplacian of the wall unknowns
         kind = self.s.kind
         both_wall = (kind[ri] == WALL) & (kind[rj] == WALL) & (w_lap > 0)
-        self.rigid_lap = (ri[both_wall], rj[both_wall], w_lap[both_wall])
+        # sorted by i, then j, as the neighbour list's pairs are: the wall rows follow the
+        # fluid's, and the pressure matrix's half takes the pairs' values as they stand
+        # (mps.pressure.CsrPattern)
+        ri, rj, w_lap = ri[both_wall], rj[both_wall], w_lap[both_wall]
+        swap = ri > rj
+        ri, rj = np.where(swap, rj, ri), np.where(swap, ri, rj)
+        order = np.lexsort((rj, ri))
+        self.rigid_lap = (ri[order], rj[order], w_lap[order])
 
     def laplacian_system(self, pairs, surface):
         """Segments: the neighbour list's pairs without dummies (every candidate pair,

@@ -48,7 +48,7 @@ def _pressure_matrix():
         solver = MpsSolver(coarse_dambreak([]))
         for _ in range(5):
             solver.step()
-    return kept["matrix"]
+    return kept["matrix"].tocsr()   # the full matrix (the solver keeps its half)
 
 
 def test_sparsified_preconditioner_matrix_keeps_row_sums_and_symmetry():
@@ -88,6 +88,32 @@ def test_sparsified_in_chunks_equals_one_pass(monkeypatch):
     np.testing.assert_array_equal(f.toarray()[1], [0.0, 200.0, -100.0, -100.0])  # 1 lumped
 
 
+def test_sparsified_from_the_half_is_sparsified_of_the_full():
+    """AmgCg sparsifies the half-stored matrix without forming the full one: the same
+    couplings kept, the same rows left whole (the 4 x 4 example above, whose row 0 keeps
+    its couplings to rows 1 and 2 while their mirrors go), the diagonal's lumped sums to
+    round-off (added in another order)."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import SymmetricMatrix, sparsified, sparsified_half  # noqa: PLC0415
+    small = sp.csr_matrix(np.array([[2.0, -1.0, -1.0, 0.0],
+                                    [-1.0, 201.0, -100.0, -100.0],
+                                    [-1.0, -100.0, 201.0, -100.0],
+                                    [0.0, -100.0, -100.0, 200.0]]))
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
+        solver = MpsSolver(coarse_dambreak([]))
+        for _ in range(5):
+            solver.step()
+    halves = [SymmetricMatrix(sp.triu(small, 1, format="csr"), small.diagonal()), kept["matrix"]]
+    for half in halves:
+        full = half.tocsr()
+        for drop in (0.0, 0.25):
+            mine, theirs = sparsified_half(half, drop), sparsified(full, drop)
+            np.testing.assert_array_equal(mine.indptr, theirs.indptr)
+            np.testing.assert_array_equal(mine.indices, theirs.indices)
+            np.testing.assert_allclose(mine.data, theirs.data, rtol=1e-14, atol=0)
+
+
 @pytest.mark.parametrize("drop", ["0.0", "0.25"])
 def test_preconditioner_drop_keeps_the_solution(drop):
     """The drop changes the preconditioner, not the system: pressures agree with the direct
@@ -98,6 +124,44 @@ def test_preconditioner_drop_keeps_the_solution(drop):
         reference.step()
         other.step()
     np.testing.assert_allclose(other.pressure, reference.pressure, atol=1e-6 * reference.pressure.max())
+
+
+@pytest.mark.parametrize("shuffled", [False, True])
+def test_half_stored_matrix_is_the_full_laplacian_system(shuffled):
+    """The pressure matrix is kept as its strict half U (one entry per pair) and its
+    diagonal: the full matrix it stands for, and its products, must be those of the
+    system assembled entry by entry (both mirrors of every pair, the diagonal), for pairs
+    in the neighbour list's order (sorted, in two segments: the pattern keeps no map) and
+    in any other (a map from pairs to entries)."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import CsrPattern, assemble_pattern  # noqa: PLC0415
+    rng = np.random.default_rng(5)
+    n = 40
+    pairs = sorted({(int(a), int(b)) for a, b in rng.integers(0, n, (300, 2)) if a < b})
+    pi, pj = (np.array(c, dtype=np.intp) for c in zip(*pairs))
+    w = rng.uniform(0.1, 2.0, len(pi))
+    if shuffled:
+        order = rng.permutation(len(pi))
+        pi, pj, w = pi[order], pj[order], w[order]
+    unknown = rng.random(n) < 0.8
+    cut = len(pi) // 2
+    segments = (pi[:cut], pi[cut:]), (pj[:cut], pj[cut:]), (w[:cut], w[cut:])
+    pattern = CsrPattern(segments[0], segments[1], n)
+    assert (pattern.order is None) == (not shuffled)
+    a = assemble_pattern(pattern, *segments, unknown, 1e-3, 2.0)
+    both = unknown[pi] & unknown[pj]
+    diag = np.bincount(pi, w, minlength=n) + np.bincount(pj, w, minlength=n)
+    diag = np.where(unknown, 2.0 * diag + 1e-3, 2.0 * np.median(diag[unknown]))
+    off = -2.0 * w * both
+    reference = sp.coo_matrix((np.concatenate([off, off, diag]),
+                               (np.concatenate([pi, pj, np.arange(n)]), np.concatenate([pj, pi, np.arange(n)]))),
+                              shape=(n, n)).toarray()
+    np.testing.assert_allclose(a.tocsr().toarray(), reference, rtol=1e-14, atol=0)   # sums in another order
+    assert a.nnz == np.count_nonzero(reference)
+    x = rng.standard_normal((n, 2))
+    np.testing.assert_allclose(a @ x[:, 0], reference @ x[:, 0], rtol=1e-13)
+    np.testing.assert_allclose(a @ x, reference @ x, rtol=1e-13)
+    np.testing.assert_allclose(a.diagonal(), np.diag(reference), rtol=1e-14)
 
 
 def test_unanchored_finds_pockets_without_a_surface_neighbour():
@@ -157,7 +221,7 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
     connection instead of letting it compute its 'symmetric' measure at theta = 0, which
     keeps every entry: the hierarchy must be the same, level by level, bit for bit."""
     import pyamg  # noqa: PLC0415
-    from mps.pressure import AmgCg, sparsified  # noqa: PLC0415
+    from mps.pressure import AmgCg, sparsified_half  # noqa: PLC0415
     from mps.step import last_pressure_matrix  # noqa: PLC0415
     with last_pressure_matrix() as kept:   # 5,500 unknowns: three levels (max_coarse 500)
         MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
@@ -165,7 +229,7 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
     solver = AmgCg(drop=drop)
     solver._build(a)
     np.random.seed(20120101)
-    ref = pyamg.smoothed_aggregation_solver(sparsified(a, drop), symmetry="symmetric", max_coarse=500,
+    ref = pyamg.smoothed_aggregation_solver(sparsified_half(a, drop), symmetry="symmetric", max_coarse=500,
                                             presmoother=("gauss_seidel", {"sweep": "forward"}),
                                             postsmoother=("gauss_seidel", {"sweep": "backward"}))
     assert len(solver.ml.levels) == len(ref.levels) >= 2
@@ -188,7 +252,7 @@ def test_v_cycle_is_pyamgs_preconditioner(spacing, max_coarse, levels):
     else:
         with last_pressure_matrix() as kept:
             MpsSolver(load_case("dambreak-koshizuka-oka", [f"mps.spacing={spacing}"])).step()
-        a = kept["matrix"]
+        a = kept["matrix"].tocsr()
     ml = pyamg.smoothed_aggregation_solver(sparsified(a, 0.25), symmetry="symmetric", max_coarse=max_coarse,
                                            presmoother=("gauss_seidel", {"sweep": "forward"}),
                                            postsmoother=("gauss_seidel", {"sweep": "backward"}))
