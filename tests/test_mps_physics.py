@@ -61,7 +61,9 @@ FINDINGS = {
     "a particle at 168 m/s inside the left wall), where the stabilised scheme completes (see its finding).  Before "
     "it diverges the pressure field collapses: in the 25 steps before, the fluid's largest pressure swings between "
     "5,000-18,600 Pa and 0 (every fluid pressure clamped), and in the second half of the first 0.039 s the steps with "
-    "no positive fluid pressure number 0 of 73 at a/20 and 2 of 145 at a/40 (stabilised: none at either)",
+    "no positive fluid pressure number 0 of 73 at a/20 and 2 of 145 at a/40 (stabilised: none at either); later in the "
+    "collapse such steps are frequent at every resolution, and unregularised particles are their cause "
+    "(test_dambreak_interior_pressure_stays_loaded)",
     ("dambreak_front_whole_range", "stabilised"): "the front leads Martin & Moyce by up to 18 % at t sqrt(2g/a) ~ 1.2 "
     "(14 % for 2 <= t sqrt(2g/a) < 3): interFoam at the same resolution leads it by 13-18 % and agrees with "
     "this scheme to 1.3 % (test_dambreak_front_agrees_with_vof).  Resolution study 2026-12-15 (one run each, this "
@@ -70,6 +72,16 @@ FINDINGS = {
     "12.5, 12.9, 12.8 %), its front at t sqrt(2g/a) = 2 converged to 0.1 % (2.638, 2.639, 2.637 a): both methods "
     "converge to a front about 13 % ahead of the experiment, so the 10 % measures the experiment's offset from the "
     "incompressible model, not the discretisation",
+    ("dambreak_interior_pressure", "mlparticle-sjtu"): "in 40 % of the steps of 1 <= t sqrt(2g/a) < 2 (98 of 243, a/20; "
+    "a/40: 236 of 483) 90 % or more of the interior fluid particles are at P <= 0, the pressure alternating between "
+    "that and overshoots of 2,000-9,000 Pa (rho g 2a = 1,121 Pa).  Measured 2026-12-15 (one run each): the rms of the "
+    "interior velocity divergence <div u*> grows step by step, not with time (a/80: 0.04 1/s at step 0, 0.8 at step "
+    "290, 15 at step 580; a/40: 1.3 at step 280), and with the source term's rho/dt it outweighs the bottom's "
+    "hydrostatic source; at a/80 the run diverges at step 588.  Of single changes from this scheme only Lind's "
+    "shifting (mps.shifting = lind-2012) removes it (0 of 230 steps at a/20; a/80 then runs 2,000 steps); the "
+    "gradient correction, koshizuka-1998's gradient, the count surface test, Courant 0.2, gamma 0.05 or 0.2, the "
+    "koshizuka-1996 weight leave 16-44 % of those steps so; no collision or the koshizuka-1996 source diverge.  The "
+    "unregularised particle distribution is the cause; the stabilised scheme, which shifts, has no such step",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 13 % short of the linear period (0.756 against 0.868 s, "
     "2026-12-15; 0.753 before) and the wave decays in 1.3 s.  Measured 2026-12-15 (one run each): the error does not "
     "fall with the spacing (-12.6 % at 5 mm, 40 particles over the depth), nor with the step (Courant 0.05: -14.8 %) "
@@ -203,19 +215,23 @@ def surge_front(request):
     case = scheme_case("dambreak-martin-moyce", request.param)
     a = case.liquid.column.width
     solver = MpsSolver(case)
-    times, fronts = [0.0], [a]
+    times, fronts, unloaded = [0.0], [a], []
     scale = math.sqrt(2 * G / a)
+    nf = solver.n_fluid
     while solver.t * scale < 3.2:
         solver.step()
         times.append(solver.t * scale)
         # the front is the leading edge of the liquid, half a spacing beyond the
         # foremost particle's centre (particles stand for cells of side l0)
-        fronts.append(solver.position[:solver.n_fluid, 0].max() + 0.5 * solver.l0)
-    return request.param, np.array(times), np.array(fronts) / a
+        fronts.append(solver.position[:nf, 0].max() + 0.5 * solver.l0)
+        # the share of the interior (non-surface) fluid particles at P <= 0
+        interior = ~solver.surface[:nf]
+        unloaded.append(float((solver.pressure[:nf][interior] <= 0).mean()) if interior.any() else 0.0)
+    return request.param, np.array(times), np.array(fronts) / a, np.array(unloaded)
 
 
 def _front_errors(surge_front, t_range):
-    _, times, fronts = surge_front
+    _, times, fronts, _ = surge_front
     errors = []
     a = 0.05715
     scale = math.sqrt(2 * G / a)
@@ -247,12 +263,27 @@ def test_dambreak_front_agrees_with_vof(surge_front, vof_surge_front):
     front within 1.3 % of interFoam's over 0.3 < t sqrt(2g/a) < 3, mlparticle-sjtu
     within 2.4 %, while interFoam itself leads Martin & Moyce by 13-18 % at the four
     experimental points (MPS: 14-17 % and 10-19 %)."""
-    _, times, fronts = surge_front
+    _, times, fronts, _ = surge_front
     vt, vz = vof_surge_front
     keep = (vt > 0.3) & (vt < 3.0)
     assert keep.sum() >= 10, f"interFoam wrote {keep.sum()} interfaces in 0.3 < t sqrt(2g/a) < 3"
     err = np.interp(vt[keep], times, fronts) / vz[keep] - 1
     assert np.abs(err).max() < 0.05, f"MPS / interFoam front - 1 at t sqrt(2g/a) = {np.round(vt[keep], 2)}: {np.round(err, 3)}"
+
+
+def test_dambreak_interior_pressure_stays_loaded(request, surge_front):
+    """The collapsing column keeps a positive pressure inside: gravity loads it from
+    rho g 2a at the start, the surge is driven by it, and only the free surface is at
+    P = 0.  A step in which 90 % of the interior (non-surface) fluid particles are at
+    P <= 0 (negative values are clamped) has lost that load in the pressure solve.
+    Measured 2026-12-15 at a/20 (this fixture, one run each): stabilised at most 0.595
+    of the interior (five steps at t sqrt(2g/a) = 0.46-0.50 above 0.5, 367 steps in
+    all); mlparticle-sjtu in 98 of the 243 steps of 1 <= t sqrt(2g/a) < 2."""
+    scheme, times, _, unloaded = surge_front
+    finding(request, "dambreak_interior_pressure", scheme)
+    lost = np.flatnonzero(unloaded >= 0.9)
+    assert len(lost) == 0, (f"{len(lost)} of {len(unloaded)} steps with >= 90 % of the interior at P <= 0, "
+                            f"first at t sqrt(2g/a) = {times[1:][lost[:5]].round(3)}")
 
 
 def test_dambreak_front_whole_range(request, surge_front):
