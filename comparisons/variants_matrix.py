@@ -7,9 +7,10 @@ on the still tank (``hydrostatic``), on the Martin & Moyce dam break and on
 crash).  Measured per run: the bottom-pressure error against ``rho g h`` and the
 largest particle speed over the second half of the still-tank run (relative to
 ``sqrt(g h)``); the largest relative error of the surge front against both
-digitisations of Martin & Moyce for ``t sqrt(2g/a) < 3``; the first-mode period
+digitisations of Martin & Moyce for ``t sqrt(2g/a) < 3``, and in the same run the
+steps in which 90 % of the interior fluid is at P <= 0 (the column's load lost); the first-mode period
 against the linear one, fitted over three periods as in the physics test.  The
-verdicts use the thresholds of the physics tests (3 %, 2 %, 10 %, 3 %).  Writes
+verdicts use the thresholds of the physics tests (3 %, 2 %, 10 %, no unloaded step, 3 %).  Writes
 ``variants.json`` and ``variants.md``.
 """
 from __future__ import annotations
@@ -25,6 +26,9 @@ from slosh.results import atomic_write_bytes, write_json
 
 CASES = ("hydrostatic", "dambreak-martin-moyce", "free-sloshing")
 THRESHOLDS = {"pressure": 0.03, "speed": 0.02, "front": 0.10, "period": 0.03}
+# tests/test_mps_physics.py::test_dambreak_interior_pressure_stays_loaded: no step in which
+# this share of the interior fluid particles is at P <= 0
+UNLOADED_SHARE = 0.9
 
 
 def _still(overrides, duration, queue):
@@ -52,17 +56,23 @@ def _front(overrides, queue):
     a, g = case.liquid.column.width, case.liquid.gravity
     scale = math.sqrt(2 * g / a)
     s = MpsSolver(case)
-    times, fronts = [0.0], [1.0]
+    times, fronts, unloaded = [0.0], [1.0], 0
+    nf = s.n_fluid
     while s.t * scale < 3.0:
         s.step()
         times.append(s.t * scale)
-        fronts.append(s.position[:s.n_fluid, 0].max() / a)
+        fronts.append(s.position[:nf, 0].max() / a)
+        # the physics test's interior-pressure check: a step with 90 % of the interior
+        # (non-surface) fluid at P <= 0 has lost the column's load
+        interior = ~s.surface[:nf]
+        unloaded += bool(interior.any() and (s.pressure[:nf][interior] <= 0).mean() >= UNLOADED_SHARE)
     errors = []
     for series in load_experiment("martin-moyce-1952-a2.25in").of("surge_front"):
         t, z = series.x * scale, series.y / a
         keep = t < 3.0
         errors.append(np.interp(t[keep], times, fronts) / z[keep] - 1)
-    queue.put({"front": float(np.abs(np.concatenate(errors)).max())})
+    queue.put({"front": float(np.abs(np.concatenate(errors)).max()), "unloaded_steps": unloaded,
+               "steps": s.step_count})
 
 
 def sloshing_fit(case) -> dict:
@@ -158,15 +168,26 @@ def _cell(result: dict, key: str, scale: float = 100.0) -> str:
     return f"{scale * value:.1f} % {verdict}"
 
 
+def _unloaded_cell(result: dict) -> str:
+    if "error" in result:
+        return "fails: " + result["error"].split(":")[0]
+    if "unloaded_steps" not in result:
+        return "-"
+    k = result["unloaded_steps"]
+    return f"{k} of {result['steps']} {'pass' if k == 0 else 'FAIL'}"
+
+
 def markdown(rows: list[dict], still_duration: float, base=()) -> str:
     base_name = " ".join(f"--set {b}" for b in base) or "the case-file defaults (mlparticle-sjtu)"
     lines = ["# MPS variants against the physics checks", "",
              f"base: {base_name}; still tank: {still_duration:g} s at 5 mm, second half; dam break: Martin & Moyce, "
              "a/20, t sqrt(2g/a) < 3; free sloshing: 10 mm, damped-cosine fit over three linear periods",
              "", "| variant (one change from the base) | bottom pressure error (< 3 %) | max speed / sqrt(gh) (< 2 %) |"
-             " surge-front error (< 10 %) | sloshing period error (< 3 %) | wall s |", "|---|---|---|---|---|---|"]
+             " surge-front error (< 10 %) | dam-break steps with the interior unloaded (none) |"
+             " sloshing period error (< 3 %) | wall s |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = r["still"]["wall_s"] + r["dambreak"]["wall_s"] + r["sloshing"]["wall_s"]
         lines.append(f"| {r['variant']} | {_cell(r['still'], 'pressure')} | {_cell(r['still'], 'speed')} | "
-                     f"{_cell(r['dambreak'], 'front')} | {_cell(r['sloshing'], 'period')} | {wall:.0f} |")
+                     f"{_cell(r['dambreak'], 'front')} | {_unloaded_cell(r['dambreak'])} | "
+                     f"{_cell(r['sloshing'], 'period')} | {wall:.0f} |")
     return "\n".join(lines) + "\n"

@@ -54,13 +54,14 @@ def test_variant_matrix_runs_and_reports_failures(tmp_path, monkeypatch):
     from comparisons import variants_matrix as vm
     monkeypatch.setattr(vm, "variant_list", lambda base=(): [("base", ""), ("weight", "x")])
     # a variant that cannot even load must be reported as failing, not crash the benchmark
-    monkeypatch.setattr(vm, "_front", lambda overrides, queue: queue.put({"front": 0.05}))
+    monkeypatch.setattr(vm, "_front", lambda overrides, queue: queue.put({"front": 0.05, "unloaded_steps": 3,
+                                                                          "steps": 40}))
     monkeypatch.setattr(vm, "_sloshing", lambda overrides, queue: queue.put({"period": 0.04}))
     rows = vm.run_matrix(tmp_path, still_duration=0.02)
     assert rows[0]["still"]["pressure"] >= 0 and rows[0]["dambreak"]["front"] == 0.05
     assert "error" in rows[1]["still"]
     text = (tmp_path / "variants.md").read_text()
-    assert "5.0 % pass" in text and "4.0 % FAIL" in text and "fails: CaseError" in text
+    assert "5.0 % pass" in text and "4.0 % FAIL" in text and "fails: CaseError" in text and "3 of 40 FAIL" in text
 
 
 def test_variant_matrix_sloshing_check_measures_the_period():
@@ -73,6 +74,25 @@ def test_variant_matrix_sloshing_check_measures_the_period():
     vm._sloshing(["mps.spacing=0.02"], queue)
     result = queue.get()
     assert result["period"] < 0.3 and result["decay_time_s"] > 0
+
+
+def test_variant_matrix_dambreak_check_counts_unloaded_steps():
+    """The matrix's dam-break run (a/10, to t sqrt(2g/a) = 3) reports the front error and
+    the steps in which the column's interior lost its load, and the count tells the
+    schemes apart.  Measured 2026-12-15 at a/10: the defaults 35 of 362 steps (at a/20, 40 %
+    of the steps of 1 <= t sqrt(2g/a) < 2), stabilised 0 of 188, the defaults with Lind's
+    shifting 0 of 359; fronts 14.9 and 15.4 % ahead of Martin & Moyce (0.5 would be a
+    broken run)."""
+    import multiprocessing as mp
+    from comparisons import variants_matrix as vm
+    results = {}
+    for scheme in ("mlparticle-sjtu", "stabilised"):
+        queue = mp.get_context("fork").Queue()
+        vm._front(["mps.spacing=0.005715", f"mps.scheme={scheme}"], queue)
+        results[scheme] = queue.get()
+        assert 0 < results[scheme]["front"] < 0.5 and results[scheme]["steps"] > 50
+    assert results["mlparticle-sjtu"]["unloaded_steps"] > 0
+    assert results["stabilised"]["unloaded_steps"] == 0
 
 
 def test_variant_list_is_relative_to_its_base():
