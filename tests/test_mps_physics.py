@@ -32,11 +32,13 @@ FINDINGS = {
     "exactly hydrostatic from P = 0 at the surface row: without the correction the probe read -0.8 % (one run); "
     "-1.7 % at 2.5 mm (40 particles over the depth): the error halves with the spacing (mlparticle-sjtu: -0.6 %), "
     "and at 40 particles the scheme meets the 3 % (test_hydrostatic_bottom_pressure_converges_stabilised)",
-    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.49 sqrt(g h) within 1 s with the fluid re-sorted "
-    "every 100 steps (2026-12-15; 0.73, 0.87 and 0.70 in earlier runs: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
+    ("still_tank_max_speed", "mlparticle-sjtu"): "max speed 0.63 sqrt(g h) within 1 s (2026-12-15 at 274e807; 0.49 "
+    "before it, 0.73, 0.87 and 0.70 in earlier runs: a single particle's peak, sensitive to round-off): Tanaka's symmetric gradient "
     "gives the free surface half the hydrostatic force and drives the square lattice to shear",
-    ("still_tank_max_speed", "stabilised"): "max speed 0.17 sqrt(g h) within 1 s with the fluid re-sorted every "
-    "100 steps (0.18 without; 0.42 before the surface shifting was mended): the peak is the tangential "
+    ("still_tank_max_speed", "stabilised"): "max speed 0.17-0.32 sqrt(g h) within 1 s: a chaotic single-particle "
+    "peak (2026-12-15: 0.171 m/s at c26eb46 and 0.269 at 274e807, which changed the pressure matrix's round-off only; "
+    "six runs with the fluid moved by 1e-10 m at random, 0.172, 0.181, 0.183, 0.223, 0.267 and 0.314 m/s with either "
+    "commit; 0.42 before the surface shifting was mended): the peak is the tangential "
     "velocity of free-surface particles (P = 0, so nothing repels them from one another, and their force "
     "comes from the noisy pressures of the row below); by the speed norm, the median particle stays at "
     "0.005 and the 99th percentile at 0.05 sqrt(g h); the largest speeds sit in a steady circulation beside "
