@@ -127,8 +127,9 @@ class SymmetricMatrix(spla.LinearOperator):
     """``A = D + U + U^T`` from its strict half ``U`` (CSR, one entry per pair) and its
     diagonal ``D``: half the pressure matrix's entries and index arrays.  ``A @ x`` is
     ``U x + U^T x + D x`` (``U^T`` a CSC view of ``U``, no copy), what CG and the
-    benchmark's sparse product use; :meth:`tocsr` gives the full matrix (the multigrid
-    build, the direct solver).  Measured on the 0.75 mm dam break's matrix (79,000
+    benchmark's sparse product use; :meth:`tocsr` gives the full matrix (the direct
+    solver, and the multigrid build at ``mps.preconditioner_drop = 0``; otherwise the
+    build sparsifies the half, :func:`sparsified_half`).  Measured on the 0.75 mm dam break's matrix (79,000
     rows, 3.7 million entries): 2.29 ms per product against 1.99 ms for the full CSR
     (one process)."""
 
