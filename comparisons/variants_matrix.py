@@ -49,6 +49,7 @@ def _still(overrides, duration, queue):
 
 
 def _front(overrides, queue):
+    from mps.measure import interior_unloaded_share  # noqa: PLC0415
     from mps.step import MpsSolver  # noqa: PLC0415
     from reference.experiments import load_experiment  # noqa: PLC0415
     from slosh.case import load_case  # noqa: PLC0415
@@ -57,15 +58,13 @@ def _front(overrides, queue):
     scale = math.sqrt(2 * g / a)
     s = MpsSolver(case)
     times, fronts, unloaded = [0.0], [1.0], 0
-    nf = s.n_fluid
     while s.t * scale < 3.0:
         s.step()
         times.append(s.t * scale)
-        fronts.append(s.position[:nf, 0].max() / a)
+        fronts.append(s.position[:s.n_fluid, 0].max() / a)
         # the physics test's interior-pressure check: a step with 90 % of the interior
         # (non-surface) fluid at P <= 0 has lost the column's load
-        interior = ~s.surface[:nf]
-        unloaded += bool(interior.any() and (s.pressure[:nf][interior] <= 0).mean() >= UNLOADED_SHARE)
+        unloaded += interior_unloaded_share(s) >= UNLOADED_SHARE
     errors = []
     for series in load_experiment("martin-moyce-1952-a2.25in").of("surge_front"):
         t, z = series.x * scale, series.y / a

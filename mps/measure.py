@@ -82,3 +82,14 @@ def first_mode_amplitude(fluid_tank: np.ndarray, length: float, l0: float) -> fl
     depth ``h``, so ``a1 = 2/L l0^2 sum_p cos(pi x_p / L)``.  Unlike wave gauges near
     the walls it does not see the higher modes or the contact-line particles."""
     return float(2 / length * l0**2 * np.cos(np.pi * fluid_tank[:, 0] / length).sum())
+
+
+def interior_unloaded_share(solver) -> float:
+    """The share of the interior (non-surface) fluid particles at ``P <= 0`` after a
+    step (0 when every fluid particle is on the surface).  Inside a liquid under
+    gravity only the free surface is at ``P = 0``; a pressure solve that leaves most of
+    the interior there has lost the load (the dam-break physics test and the variant
+    matrix count such steps)."""
+    nf = solver.n_fluid
+    interior = ~solver.surface[:nf]
+    return float((solver.pressure[:nf][interior] <= 0).mean()) if interior.any() else 0.0

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from comparisons.variants_matrix import sloshing_fit
-from mps.measure import first_mode_amplitude
+from mps.measure import first_mode_amplitude, interior_unloaded_share
 from mps.runner import run_case
 from mps.step import MpsSolver
 from reference.experiments import load_experiment
@@ -219,16 +219,13 @@ def surge_front(request):
     solver = MpsSolver(case)
     times, fronts, unloaded = [0.0], [a], []
     scale = math.sqrt(2 * G / a)
-    nf = solver.n_fluid
     while solver.t * scale < 3.2:
         solver.step()
         times.append(solver.t * scale)
         # the front is the leading edge of the liquid, half a spacing beyond the
         # foremost particle's centre (particles stand for cells of side l0)
-        fronts.append(solver.position[:nf, 0].max() + 0.5 * solver.l0)
-        # the share of the interior (non-surface) fluid particles at P <= 0
-        interior = ~solver.surface[:nf]
-        unloaded.append(float((solver.pressure[:nf][interior] <= 0).mean()) if interior.any() else 0.0)
+        fronts.append(solver.position[:solver.n_fluid, 0].max() + 0.5 * solver.l0)
+        unloaded.append(interior_unloaded_share(solver))
     return request.param, np.array(times), np.array(fronts) / a, np.array(unloaded)
 
 
