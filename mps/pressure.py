@@ -427,6 +427,23 @@ def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
     level.postsmoother(A, x, b)
 
 
+def csr_levels(ml) -> None:
+    """Give the hierarchy's coarse matrices and transfers CSR storage in place.
+
+    pyamg's smoothed aggregation leaves them as BSR arrays of 1 x 1 blocks, whose
+    Gauss-Seidel sweeps and products cost about 14 times as much per non-zero as the
+    CSR kernels.  Measured (2026-12-15, one V-cycle on the hierarchy of a captured
+    system, best of 5 x 100, one process): spheric10-roof 2D 5 mm (13,348 / 516 / 25
+    rows) 0.987 against 0.768 ms, the 1.5 mm dam break (20,475 / 780 / 38 rows) 1.334
+    against 1.070 ms.  The result differs from pyamg's cycle by round-off (the BSR
+    sweep multiplies by the inverted 1 x 1 diagonal block, the CSR one divides)."""
+    for level in ml.levels:
+        for name in ("A", "P", "R"):
+            m = getattr(level, name, None)
+            if m is not None and m.format == "bsr" and m.blocksize == (1, 1):
+                setattr(level, name, sp.csr_matrix(m.tocsr()))
+
+
 class AmgCg:
     """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg), warm-started.
 
@@ -533,6 +550,7 @@ class AmgCg:
                 presmoother=("gauss_seidel", {"sweep": "forward"}),
                 postsmoother=("gauss_seidel", {"sweep": "backward"}))
             del fine
+            csr_levels(self.ml)
         finally:
             np.random.set_state(saved)
         self.age = 0

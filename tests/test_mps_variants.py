@@ -221,7 +221,7 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
     connection instead of letting it compute its 'symmetric' measure at theta = 0, which
     keeps every entry: the hierarchy must be the same, level by level, bit for bit."""
     import pyamg  # noqa: PLC0415
-    from mps.pressure import AmgCg, sparsified_half  # noqa: PLC0415
+    from mps.pressure import AmgCg, csr_levels, sparsified_half, v_cycle  # noqa: PLC0415
     from mps.step import last_pressure_matrix  # noqa: PLC0415
     with last_pressure_matrix() as kept:   # 5,500 unknowns: three levels (max_coarse 500)
         MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
@@ -233,11 +233,23 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
                                             presmoother=("gauss_seidel", {"sweep": "forward"}),
                                             postsmoother=("gauss_seidel", {"sweep": "backward"}))
     assert len(solver.ml.levels) == len(ref.levels) >= 2
+    b = np.random.default_rng(5).standard_normal(a.shape[0])
+    native = v_cycle(ref, b)           # pyamg's BSR coarse levels, before csr_levels
+    csr_levels(ref)                    # what AmgCg does after the build
     for mine, theirs in zip(solver.ml.levels, ref.levels):
+        assert mine.A.format == "csr"
         for name in ("indptr", "indices", "data"):
             np.testing.assert_array_equal(getattr(mine.A, name), getattr(theirs.A, name))
     for mine, theirs in zip(solver.ml.levels[:-1], ref.levels[:-1]):
+        assert mine.P.format == mine.R.format == "csr"
         np.testing.assert_array_equal(mine.P.toarray(), theirs.P.toarray())
+        np.testing.assert_array_equal(mine.R.toarray(), theirs.R.toarray())
+    # CSR storage changes the cycle by round-off only (the BSR sweep multiplies by the
+    # inverted 1 x 1 diagonal block, the CSR sweep divides by it): 1e-12 of the result's
+    # largest entry is some 10^4 units of round-off, and any change of a transfer or of
+    # a smoother moves it by far more than that
+    mine = v_cycle(solver.ml, b)
+    assert np.abs(mine - native).max() < 1e-12 * np.abs(native).max()
 
 
 @pytest.mark.parametrize("spacing, max_coarse, levels", [(None, 500, 1), (0.003, 500, 2), (0.003, 50, 3)])
