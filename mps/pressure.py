@@ -435,8 +435,9 @@ def csr_levels(ml) -> None:
     CSR kernels.  Measured (2026-12-15, one V-cycle on the hierarchy of a captured
     system, best of 5 x 100, one process): spheric10-roof 2D 5 mm (13,348 / 516 / 25
     rows) 0.987 against 0.768 ms, the 1.5 mm dam break (20,475 / 780 / 38 rows) 1.334
-    against 1.070 ms.  The result differs from pyamg's cycle by round-off (the BSR
-    sweep multiplies by the inverted 1 x 1 diagonal block, the CSR one divides)."""
+    against 1.070 ms.  The result differs from pyamg's cycle by round-off: pyamg's
+    BSR sweep subtracts each block's product from ``b_i`` in turn, its CSR sweep sums
+    the products and subtracts the sum once (amg_core's relaxation.h)."""
     for level in ml.levels:
         for name in ("A", "P", "R"):
             m = getattr(level, name, None)

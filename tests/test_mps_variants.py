@@ -244,8 +244,8 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
         assert mine.P.format == mine.R.format == "csr"
         np.testing.assert_array_equal(mine.P.toarray(), theirs.P.toarray())
         np.testing.assert_array_equal(mine.R.toarray(), theirs.R.toarray())
-    # CSR storage changes the cycle by round-off only (the BSR sweep multiplies by the
-    # inverted 1 x 1 diagonal block, the CSR sweep divides by it): 1e-12 of the result's
+    # CSR storage changes the cycle by round-off only (pyamg's BSR sweep subtracts each
+    # product from b_i in turn, its CSR sweep subtracts their sum once): 1e-12 of the result's
     # largest entry is some 10^4 units of round-off, and any change of a transfer or of
     # a smoother moves it by far more than that
     mine = v_cycle(solver.ml, b)
