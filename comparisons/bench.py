@@ -37,6 +37,16 @@ def _spmv_seconds(matrix, repeats: int = 30) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
+def _resident_mb() -> float:
+    """The process's resident memory now (MB of 2^20 bytes), from /proc where it exists,
+    else its peak so far."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+    except OSError:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: int, queue) -> None:
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
@@ -44,6 +54,13 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
     try:
         with threadpool_limits(limits=1), step_module.last_pressure_matrix() as last:
             case = load_case(case_name, overrides)
+            # what the process holds before the solver exists (the interpreter, NumPy,
+            # SciPy and pyamg, the parsed case): the peak above it is the solver's own.
+            # The libraries that the solver imports on first use are imported first.
+            import pyamg  # noqa: F401, PLC0415
+            import scipy.sparse.csgraph  # noqa: F401, PLC0415
+            import scipy.spatial  # noqa: F401, PLC0415
+            baseline = _resident_mb()
             solver = step_module.MpsSolver(case)
             for _ in range(warmup):
                 solver.step()
@@ -79,6 +96,9 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "spmv_s": spmv, "step_cost_in_spmv": per_step / spmv,
             "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "bytes_per_particle": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / counts["total"],
+            "baseline_memory_mb": baseline,
+            "solver_bytes_per_particle": (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - baseline)
+            * 2**20 / counts["total"],
             "variants": {k: getattr(case.mps, k) for k in ("weight", "gradient", "free_surface", "ppe_source",
                                                           "wall_pressure", "pressure_solver")},
         })
@@ -173,7 +193,21 @@ def mps_scaling(rows: list[dict]) -> dict:
             "mps_exponent_vs_fluid": scaling_exponent(fluid, "fluid_particles"),
             "mps_exponent_vs_nnz": scaling_exponent(rows, "matrix_nnz"),
             "spmv_exponent": scaling_exponent(rows, cost_key="spmv_s"),
-            "nnz_per_unknown": [r["matrix_nnz"] / r["pressure_unknowns_max"] for r in rows]}
+            "nnz_per_unknown": [r["matrix_nnz"] / r["pressure_unknowns_max"] for r in rows],
+            **memory_fit(rows)}
+
+
+def memory_fit(rows: list[dict]) -> dict:
+    """Peak memory as ``fixed + per_particle x N``, least squares over the resolutions:
+    the marginal bytes a particle costs, and what the process holds whatever the size
+    (the interpreter and libraries, and the solver's fixed arrays).  Empty with fewer
+    than two resolutions."""
+    if len(rows) < 2:
+        return {}
+    n = np.array([r["particles"]["total"] for r in rows], dtype=float)
+    peak = np.array([r["peak_memory_mb"] for r in rows]) * 2**20
+    slope, intercept = np.polyfit(n, peak, 1)
+    return {"memory_bytes_per_particle_fit": float(slope), "memory_fixed_mb_fit": float(intercept / 2**20)}
 
 
 def markdown(result: dict) -> str:
@@ -182,8 +216,8 @@ def markdown(result: dict) -> str:
         lines += [f"## MPS, {result['mps'][0]['case']} ({result['mps'][0]['dimension']}D)", "",
                   "| spacing (m) | particles (fluid/wall/dummy) | steps | particle-steps/s | ms/step | wall s per sim s |"
                   " wall s per sqrt(h/g) | neighbours | operators | assembly | solve (setup) | PPE its | step/SpMV |"
-                  " peak MB | B/particle | kernel % |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  " peak MB | B/particle | B/particle above start | kernel % |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in result["mps"]:
             p, ph = r["particles"], r["time_per_phase_s"]
             lines.append(
@@ -194,6 +228,7 @@ def markdown(result: dict) -> str:
                 f"{1e3 * ph.get('pressure_assembly', 0):.1f} | {1e3 * ph.get('pressure_solve', 0):.1f} "
                 f"({1e3 * ph.get('pressure_setup', 0):.1f}) | {r['ppe_iterations_mean']:.1f} | "
                 f"{r['step_cost_in_spmv']:.0f} | {r['peak_memory_mb']:.0f} | {r['bytes_per_particle']:.0f} | "
+                f"{r.get('solver_bytes_per_particle', float('nan')):.0f} | "
                 f"{100 * r.get('kernel_fraction', float('nan')):.0f}{'*' if r.get('heap_retains_freed_memory') else ''} |")
         if any(r.get("heap_retains_freed_memory") for r in result["mps"]):
             lines += ["", "kernel % marked *: freed large blocks kept in the heap (mps.heap; SLOSH_HEAP_RETAIN=0 "
@@ -208,6 +243,12 @@ def markdown(result: dict) -> str:
             lines += ["", f"cost per step ~ N^{result['mps_exponent']:.2f} over these resolutions"]
             if result.get("mps_exponent_rounds"):
                 lines += ["(each round alone: " + ", ".join(f"{e:.2f}" for e in result["mps_exponent_rounds"]) + ")"]
+        if result.get("memory_bytes_per_particle_fit") is not None:
+            lines += ["", f"peak memory ~ {result['memory_fixed_mb_fit']:.0f} MB + "
+                      f"{result['memory_bytes_per_particle_fit']:,.0f} bytes x particles over these resolutions "
+                      "(B/particle above start: the peak less the process's resident memory before the solver "
+                      f"was built, {min(r['baseline_memory_mb'] for r in result['mps']):.0f}-"
+                      f"{max(r['baseline_memory_mb'] for r in result['mps']):.0f} MB)"]
         if result.get("mps_exponent_vs_nnz") is not None:
             per_row = ", ".join(f"{v:.1f}" for v in result["nnz_per_unknown"])
             lines += [f"cost per step ~ N_fluid^{result['mps_exponent_vs_fluid']:.2f} against the fluid particles",

@@ -19,6 +19,12 @@ def test_bench_mps_writes_its_figures(tmp_path, capsys):
     assert result["mps_exponent_vs_fluid"] is not None
     assert result["mps_exponent_vs_nnz"] is not None and result["spmv_exponent"] is not None
     assert all(n > 1 for n in result["nnz_per_unknown"])
+    # the solver's own share of the peak: positive, and less than the whole process's
+    for r in rows:
+        assert 0 < r["baseline_memory_mb"] < r["peak_memory_mb"]
+        assert 0 < r["solver_bytes_per_particle"] < r["bytes_per_particle"]
+    assert result["memory_bytes_per_particle_fit"] is not None and result["memory_fixed_mb_fit"] is not None
+    assert "bytes x particles" in (tmp_path / "bench.md").read_text()
     assert "particle-steps/s" in (tmp_path / "bench.md").read_text()
     assert "one SpMV alone" in (tmp_path / "bench.md").read_text()
 
