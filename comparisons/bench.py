@@ -74,6 +74,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             wall = time.perf_counter() - t0
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             spmv = _spmv_seconds(last["matrix"])
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         counts = solver.layout.counts
         per_step = wall / steps
         per_simulated_s = wall / max(solver.t - sim0, 1e-300)
@@ -94,11 +95,10 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "kernel_fraction": kernel / wall, "heap_retains_freed_memory": solver.heap_retained,
             "ppe_iterations_mean": float(np.mean(iterations)), "ppe_iterations_max": int(np.max(iterations)),
             "spmv_s": spmv, "step_cost_in_spmv": per_step / spmv,
-            "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "bytes_per_particle": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / counts["total"],
+            "peak_memory_mb": peak_mb,
+            "bytes_per_particle": peak_mb * 2**20 / counts["total"],
             "baseline_memory_mb": baseline,
-            "solver_bytes_per_particle": (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - baseline)
-            * 2**20 / counts["total"],
+            "solver_bytes_per_particle": (peak_mb - baseline) * 2**20 / counts["total"],
             "variants": {k: getattr(case.mps, k) for k in ("weight", "gradient", "free_surface", "ppe_source",
                                                           "wall_pressure", "pressure_solver")},
         })
