@@ -445,8 +445,56 @@ def csr_levels(ml) -> None:
                 setattr(level, name, sp.csr_matrix(m.tocsr()))
 
 
+def spectral_radius_scaled(matrix: sp.csr_matrix, diag: np.ndarray, steps: int = 30) -> float:
+    """The largest eigenvalue of ``D^-1 S`` (``matrix`` S symmetric, ``diag`` D its
+    positive diagonal), from ``steps`` Lanczos steps on the symmetric ``D^-1/2 S
+    D^-1/2``, which has the same eigenvalues: three vectors, and no scaled copy of S.
+    The start vector comes from NumPy's global generator, as pyamg's does (the caller
+    seeds it).  pyamg's ``approximate_spectral_radius`` runs restarted Arnoldi on a
+    scaled copy (it cannot know the copy is similar to a symmetric matrix) and keeps
+    its Krylov basis twice over.  Both return the largest Ritz value: measured
+    (2026-12-21, the sparsified matrices of spheric10-roof 2D at 5 mm, the 1.5 mm dam
+    break and thesis-surge 3D at 15 mm) 30 steps agree with pyamg to 4e-5 to 2e-4 and
+    with ARPACK to 5e-5 (tested to 1e-3), in 7 against 14-21 ms at 5 mm; 15 steps fell
+    3.7 % short in 2D."""
+    n = matrix.shape[0]
+    scale = 1.0 / np.sqrt(diag)
+    v = np.random.rand(n)
+    v /= np.linalg.norm(v)
+    previous = np.zeros(n)
+    alphas, betas = [], []
+    beta = 0.0
+    for _ in range(min(steps, n)):
+        w = scale * (matrix @ (scale * v))
+        alpha = float(w @ v)
+        w -= alpha * v
+        w -= beta * previous
+        alphas.append(alpha)
+        beta = float(np.linalg.norm(w))
+        if beta <= 1e-12 * abs(alpha):
+            break
+        betas.append(beta)
+        previous, v = v, w / beta
+    k = len(alphas)
+    tridiagonal = np.diag(alphas) + np.diag(betas[:k - 1], 1) + np.diag(betas[:k - 1], -1)
+    return float(np.abs(np.linalg.eigvalsh(tridiagonal)).max())
+
+
+def smoothed_prolongator(matrix: sp.csr_matrix, tentative: sp.csr_matrix, omega: float = 4.0 / 3.0) -> sp.csr_matrix:
+    """``P = (I - omega/rho D^-1 S) T``: pyamg's Jacobi prolongation smoother (degree
+    1, diagonal weighting, no filter) for a CSR ``matrix`` S, computed as ``T - c
+    (S T)`` with the row scaling ``c = omega / (rho D)`` applied to the product, so that
+    no scaled copy of S is formed (pyamg forms two)."""
+    diag = matrix.diagonal()
+    rho = spectral_radius_scaled(matrix, diag)
+    product = (matrix @ tentative).tocsr()
+    product.data *= np.repeat(omega / (rho * diag), np.diff(product.indptr))
+    return (tentative - product).tocsr()
+
+
 class AmgCg:
-    """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg), warm-started.
+    """CG preconditioned by a smoothed-aggregation AMG V-cycle (pyamg's, its finest
+    level built by :meth:`_hierarchy`), warm-started.
 
     The hierarchy is built from :func:`sparsified` (``drop``, the case's
     ``mps.preconditioner_drop``; 0 builds it from the matrix itself), while CG
@@ -524,9 +572,9 @@ class AmgCg:
         self.ml = None
 
     def _build(self, matrix):
-        import pyamg  # noqa: PLC0415
-        # pyamg estimates spectral radii from random start vectors (numpy's global
-        # generator): seed it for the build so that runs are reproducible bit for bit
+        # the spectral-radius estimates start from random vectors (numpy's global
+        # generator, here and in pyamg): seed it for the build so that runs are
+        # reproducible bit for bit
         saved = np.random.get_state()
         np.random.seed(20120101)
         # the old hierarchy goes before the new one is built (it held 27 MB on the 0.75 mm
@@ -536,26 +584,87 @@ class AmgCg:
             # from the half matrix: the full one is never formed
             fine = sparsified_half(matrix, self.drop) if isinstance(matrix, SymmetricMatrix) \
                 else sparsified(matrix, self.drop)
-            # the finest level's strength of connection is the matrix itself: pyamg's
-            # 'symmetric' measure at its default theta = 0 keeps every entry, and its
-            # standard aggregation reads only the pattern, so the hierarchy is the same
-            # (tested), without the scaled copy and its transients (on the 0.75 mm dam
-            # break's matrix, the build's peak 62 -> 44 MB above its input, 181/187 ->
-            # 175/167 ms); the coarser levels keep pyamg's own
-            strength = [("predefined", {"C": fine}), ("symmetric", {"theta": 0.0})]
-            # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
-            # correction: a symmetric V-cycle (as CG needs) at half the cost of pyamg's
-            # default symmetric sweeps; measured fewer SpMV-equivalents per step here
-            self.ml = pyamg.smoothed_aggregation_solver(
-                fine, strength=strength, symmetry="symmetric", max_coarse=500,
-                presmoother=("gauss_seidel", {"sweep": "forward"}),
-                postsmoother=("gauss_seidel", {"sweep": "backward"}))
+            # the finest level's strength of connection is the matrix itself (on the 0.75
+            # mm dam break's matrix, against pyamg's measure, the build's peak 62 -> 44 MB
+            # above its input, 181/187 -> 175/167 ms)
+            self.ml = self._hierarchy(fine)
             del fine
             csr_levels(self.ml)
         finally:
             np.random.set_state(saved)
         self.age = 0
         self.rebuilds += 1
+
+    # one forward Gauss-Seidel sweep before and one backward sweep after the coarse
+    # correction: a symmetric V-cycle (as CG needs) at half the cost of pyamg's default
+    # symmetric sweeps; measured fewer SpMV-equivalents per step here
+    SMOOTHERS = {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
+                 "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
+    MAX_COARSE = 500
+
+    def _hierarchy(self, fine: sp.csr_matrix):
+        """pyamg's smoothed aggregation of ``fine`` (symmetric, ``max_coarse`` 500,
+        the :attr:`SMOOTHERS`), its finest level built here and the coarser ones by
+        pyamg, so that the finest level's prolongation smoother forms no scaled copies
+        of the matrix (:func:`smoothed_prolongator`).  The finest level is pyamg's own
+        otherwise: standard aggregation of the matrix itself as the strength of
+        connection (pyamg's 'symmetric' measure at its default theta = 0 keeps every
+        entry, and its standard aggregation reads only the pattern: the same
+        aggregates, without the scaled copy; tested), the constant candidate improved
+        by four symmetric block Gauss-Seidel sweeps, the tentative prolongator fitted
+        to it, the Galerkin product ``P^T A P``.  The coarser levels keep pyamg's
+        'symmetric' strength at theta = 0.
+
+        Measured 2026-12-21 against the hierarchy pyamg builds whole (the same strength
+        and smoothers), on one captured system of the 0.75 mm dam break (78,975 rows,
+        one process): the same level sizes and non-zeros (78,975 / 3,084 / 138 rows,
+        transfers of 240,727 and 9,509 entries), V-cycles of 4.7-5.7 against 4.6-5.6 ms,
+        13 CG iterations with either, and builds of 192 and 230 against 275 and 290 ms.
+        The prolongation smoothing's traced memory above its input fell from 39.5 to
+        7.6 MB (the scaled copies and pyamg's Krylov basis); over 13 steps the run's
+        traced peak fell from 192.7 to 186.9 MB, where :func:`sparsified_half` now sets
+        it, and the resident peak moved within its noise (268-280 MB in six runs of
+        ``slosh bench mps``).  ``slosh bench mps`` alternated with the previous commit
+        (one core each, the machine noisy): the setup per step 4.2 and 4.8 against 5.2
+        and 5.2 ms on spheric10-roof at 5 mm, 48.3 against 57.4 ms on thesis-surge 3D
+        at 10 mm (one run each); the same iterations (16.02 against 16.06, 17.90 both)."""
+        import pyamg  # noqa: PLC0415
+        from pyamg.aggregation import fit_candidates, standard_aggregation  # noqa: PLC0415
+        from pyamg.multilevel import MultilevelSolver  # noqa: PLC0415
+        from pyamg.relaxation.smoothing import change_smoothers  # noqa: PLC0415
+        from pyamg.relaxation.utils import relaxation_as_linear_operator  # noqa: PLC0415
+        n = fine.shape[0]
+        fine.symmetry = "symmetric"
+        if n <= self.MAX_COARSE:
+            levels = [MultilevelSolver.Level()]
+            levels[0].A, levels[0].B = fine, np.ones((n, 1))
+        else:
+            aggregates = standard_aggregation(fine)[0]
+            relax = relaxation_as_linear_operator(("block_gauss_seidel", {"sweep": "symmetric", "iterations": 4}),
+                                                  fine, np.zeros((n, 1)))
+            candidates = relax @ np.ones((n, 1))
+            tentative, coarse_candidates = fit_candidates(aggregates, candidates)
+            del aggregates
+            P = smoothed_prolongator(fine, tentative.tocsr())
+            del tentative
+            R = P.T.tocsr()
+            # handed to pyamg in BSR of 1 x 1 blocks, the format its own Galerkin product
+            # gives: its 'symmetric' strength at theta = 0 then keeps every entry of the
+            # pattern (its CSR path drops some).  Sorted first: the standard aggregation
+            # visits each row's neighbours in their stored order, and SciPy's product
+            # leaves them in an order of its own (pyamg's BSR product in another)
+            coarse = (R @ (fine @ P)).tocsr()
+            coarse.sort_indices()
+            coarse = sp.bsr_matrix(coarse, blocksize=(1, 1))
+            first = MultilevelSolver.Level()
+            first.A, first.B, first.P, first.R = fine, candidates, P, R
+            rest = pyamg.smoothed_aggregation_solver(
+                coarse, B=coarse_candidates, strength=("symmetric", {"theta": 0.0}), symmetry="symmetric",
+                improve_candidates=None, max_coarse=self.MAX_COARSE, **self.SMOOTHERS)
+            levels = [first, *rest.levels]
+        ml = MultilevelSolver(levels, coarse_solver="pinv")
+        change_smoothers(ml, **self.SMOOTHERS)
+        return ml
 
     def preconditioner(self) -> spla.LinearOperator:
         """The hierarchy's V-cycle as an operator (:func:`v_cycle`)."""

@@ -216,15 +216,25 @@ def test_particles_behind_a_wall_face_are_mirrored_back():
 
 
 @pytest.mark.parametrize("drop", [0.0, 0.25])
-def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
-    """AmgCg hands pyamg the (sparsified) matrix as the finest level's strength of
-    connection instead of letting it compute its 'symmetric' measure at theta = 0, which
-    keeps every entry: the hierarchy must be the same, level by level, bit for bit."""
+def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
+    """AmgCg builds the finest level itself (the matrix as its own strength of
+    connection, the prolongation smoother without scaled copies of the matrix, its own
+    spectral-radius estimate) and hands the coarser ones to pyamg: the finest level must
+    be pyamg's own smoothed aggregation of the same matrix.  The aggregates, and so the
+    transfers' patterns, must be the same and the candidates bit for bit; the transfers'
+    values differ by the two spectral-radius estimates (measured 5e-5 apart on this kind
+    of matrix) and round-off, so 1e-3 relative is 20 times that, while a different
+    aggregate, candidate or smoother weight moves entries by their own size.  The
+    coarser levels are aggregated from the Galerkin matrix with its indices sorted
+    (pyamg's product leaves them in another order, and the greedy aggregation follows
+    it), so they are held to the level count and to the cycle's worth: CG with either
+    hierarchy takes as many iterations, give or take one."""
+    import scipy.sparse as sp  # noqa: PLC0415
     import pyamg  # noqa: PLC0415
-    from mps.pressure import AmgCg, csr_levels, sparsified_half, v_cycle  # noqa: PLC0415
+    from mps.pressure import AmgCg, _cg, csr_levels, sparsified_half  # noqa: PLC0415
     from mps.step import last_pressure_matrix  # noqa: PLC0415
-    with last_pressure_matrix() as kept:   # 5,500 unknowns: three levels (max_coarse 500)
-        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    with last_pressure_matrix() as kept:   # 20,475 unknowns
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.0015"])).step()
     a = kept["matrix"]
     solver = AmgCg(drop=drop)
     solver._build(a)
@@ -232,24 +242,56 @@ def test_amg_hierarchy_from_the_matrix_as_strength_is_pyamgs_own(drop):
     ref = pyamg.smoothed_aggregation_solver(sparsified_half(a, drop), symmetry="symmetric", max_coarse=500,
                                             presmoother=("gauss_seidel", {"sweep": "forward"}),
                                             postsmoother=("gauss_seidel", {"sweep": "backward"}))
-    assert len(solver.ml.levels) == len(ref.levels) >= 2
+    csr_levels(ref)
+    # three levels at drop 0.25 (20,475 / 780 / 38 rows), two at 0 (its bigger aggregates)
+    assert len(solver.ml.levels) == len(ref.levels) == (3 if drop else 2)
+    for level in solver.ml.levels:
+        assert level.A.format == "csr" and all(m.format == "csr" for m in (getattr(level, "P", None),
+                                                                          getattr(level, "R", None)) if m is not None)
+
+    def same(mine, theirs, exact=False):
+        mine, theirs = sp.csr_matrix(mine), sp.csr_matrix(theirs)
+        for m in (mine, theirs):
+            m.sort_indices()
+        np.testing.assert_array_equal(mine.indptr, theirs.indptr)
+        np.testing.assert_array_equal(mine.indices, theirs.indices)
+        if exact:
+            np.testing.assert_array_equal(mine.data, theirs.data)
+        else:
+            np.testing.assert_allclose(mine.data, theirs.data, rtol=1e-3, atol=1e-3 * np.abs(theirs.data).max())
+
+    mine, theirs = solver.ml.levels[0], ref.levels[0]
+    same(mine.A, theirs.A, exact=True)
+    np.testing.assert_array_equal(mine.B, theirs.B)
+    same(mine.P, theirs.P)
+    same(mine.R, theirs.R)
+    same(solver.ml.levels[1].A, ref.levels[1].A)
     b = np.random.default_rng(5).standard_normal(a.shape[0])
-    native = v_cycle(ref, b)           # pyamg's BSR coarse levels, before csr_levels
-    csr_levels(ref)                    # what AmgCg does after the build
-    for mine, theirs in zip(solver.ml.levels, ref.levels):
-        assert mine.A.format == "csr"
-        for name in ("indptr", "indices", "data"):
-            np.testing.assert_array_equal(getattr(mine.A, name), getattr(theirs.A, name))
-    for mine, theirs in zip(solver.ml.levels[:-1], ref.levels[:-1]):
-        assert mine.P.format == mine.R.format == "csr"
-        np.testing.assert_array_equal(mine.P.toarray(), theirs.P.toarray())
-        np.testing.assert_array_equal(mine.R.toarray(), theirs.R.toarray())
-    # CSR storage changes the cycle by round-off only (pyamg's BSR sweep subtracts each
-    # product from b_i in turn, its CSR sweep subtracts their sum once): 1e-12 of the result's
-    # largest entry is some 10^4 units of round-off, and any change of a transfer or of
-    # a smoother moves it by far more than that
-    mine = v_cycle(solver.ml, b)
-    assert np.abs(mine - native).max() < 1e-12 * np.abs(native).max()
+    its = [_cg(a, b, None, m, 1e-8, 200)[1] for m in (solver.preconditioner(), ref.aspreconditioner(cycle="V"))]
+    assert abs(its[0] - its[1]) <= 1, its
+
+
+def test_spectral_radius_estimate_is_pyamgs():
+    """The Lanczos estimate of rho(D^-1 S) that the finest level's smoother uses agrees
+    with pyamg's restarted Arnoldi on the scaled copy, and with ARPACK, to 1e-3
+    (measured 4e-5 to 2e-4 on 2D and 3D pressure matrices; 15 Lanczos steps instead of
+    30 fell 3.7 % short in 2D)."""
+    import scipy.sparse.linalg as spla  # noqa: PLC0415
+    from pyamg.util.linalg import approximate_spectral_radius  # noqa: PLC0415
+    from pyamg.util.utils import get_diagonal, scale_rows  # noqa: PLC0415
+    from mps.pressure import sparsified_half, spectral_radius_scaled  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    fine = sparsified_half(kept["matrix"], 0.25)
+    np.random.seed(1)
+    mine = spectral_radius_scaled(fine, fine.diagonal())
+    np.random.seed(1)
+    theirs = approximate_spectral_radius(scale_rows(fine, get_diagonal(fine, inv=True), copy=True))
+    scale = 1 / np.sqrt(fine.diagonal())
+    operator = spla.LinearOperator(fine.shape, matvec=lambda x: scale * (fine @ (scale * x)))
+    arpack = spla.eigsh(operator, k=1, which="LA", tol=1e-8)[0][0]
+    assert abs(mine / theirs - 1) < 1e-3 and abs(mine / arpack - 1) < 1e-3, (mine, theirs, arpack)
 
 
 @pytest.mark.parametrize("spacing, max_coarse, levels", [(None, 500, 1), (0.003, 500, 2), (0.003, 50, 3)])
