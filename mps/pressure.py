@@ -623,8 +623,8 @@ class AmgCg:
         The prolongation smoothing's traced memory above its input fell from 39.5 to
         7.6 MB (the scaled copies and pyamg's Krylov basis); over 13 steps the run's
         traced peak fell from 192.7 to 186.9 MB, where :func:`sparsified_half` now sets
-        it, and the resident peak moved within its noise (268-280 MB in six runs of
-        ``slosh bench mps``).  ``slosh bench mps`` alternated with the previous commit
+        it, and the resident peak moved within its noise (269.7-279.8 MB in four runs of
+        ``slosh bench mps`` at 0.75 mm, 277.6-279.6 MB in six before).  ``slosh bench mps`` alternated with the previous commit
         (one core each, the machine noisy): the setup per step 4.2 and 4.8 against 5.2
         and 5.2 ms on spheric10-roof at 5 mm, 48.3 against 57.4 ms on thesis-surge 3D
         at 10 mm (one run each); the same iterations (16.02 against 16.06, 17.90 both)."""
