@@ -257,7 +257,7 @@ class MpsSolver:
         matrix = assemble_pattern(pattern, pi, pj, w, unknown, diag_extra, coefficient)
         if self.walls.shares_viscosity_pairs:
             self._last_system = (pattern, w)
-        pockets = unanchored(matrix, unknown[:n])
+        pockets = unanchored(matrix, unknown[:n], near=self.walls.graph_pairs(small))
         if pockets.any():
             # a pocket of unknowns with no free-surface neighbour makes the system singular
             # (only pressure differences are defined there): it is treated as splash, P = 0

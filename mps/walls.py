@@ -46,6 +46,12 @@ class _Walls:
     def _keep_rigid_pairs(self, ri, rj, w_lap) -> None:
         pass
 
+    def graph_pairs(self, small):
+        """Pairs whose pressure-matrix entry is non-zero when both are unknowns, a
+        subset of the matrix graph's edges for :func:`mps.pressure.unanchored`: the
+        small-radius pairs (inside the Laplacian's radius too)."""
+        return small.i, small.j
+
     def pattern(self, verlet_i, pi, pj) -> CsrPattern:
         """The CSR pattern of the Laplacian system, rebuilt when the neighbour list is
         (``verlet_i`` is the list's index array, replaced at every rebuild)."""
@@ -77,6 +83,12 @@ class PpeWalls(_Walls):
         ri, rj = np.where(swap, rj, ri), np.where(swap, ri, rj)
         order = np.lexsort((rj, ri))
         self.rigid_lap = (ri[order], rj[order], w_lap[order])
+
+    def graph_pairs(self, small):
+        """The small-radius pairs and the wall-wall pairs of the one-sided Laplacian
+        (the wall rows' couplings among themselves are not in the neighbour list)."""
+        ri, rj, _ = self.rigid_lap
+        return np.concatenate([small.i, ri]), np.concatenate([small.j, rj])
 
     def laplacian_system(self, pairs, surface):
         """Segments: the neighbour list's pairs without dummies (every candidate pair,

@@ -174,9 +174,47 @@ def test_unanchored_finds_pockets_without_a_surface_neighbour():
     matrix = assemble_pattern(CsrPattern(pi, pj, 7), pi, pj, w, unknown, 0.0, 1.0)
     # the pocket's block (and the lone unknown's zero row) is singular: only those
     np.testing.assert_array_equal(unanchored(matrix, unknown), [False, False, False, True, True, True, True])
+    # the same through the sparser graph of `near` pairs: the whole graph, or a part of
+    # it whose component {0, 1} holds no anchored row (the search then falls back to
+    # the matrix's own components)
+    for near in [(pi, pj), (pi[[0, 2, 3, 4]], pj[[0, 2, 3, 4]])]:
+        np.testing.assert_array_equal(unanchored(matrix, unknown, near=near),
+                                      [False, False, False, True, True, True, True])
     # with compressibility (a positive diagonal term) every block is anchored
     matrix = assemble_pattern(CsrPattern(pi, pj, 7), pi, pj, w, unknown, 1e-3, 1.0)
     assert not unanchored(matrix, unknown).any()
+    assert not unanchored(matrix, unknown, near=(pi[:1], pj[:1])).any()
+
+
+def test_unanchored_through_a_sparser_graph_falls_back_where_it_must():
+    """A chain 0-1-2-3 with 3 on the surface is anchored through 2; given only the
+    pair 0-1, the sparser graph's component {0, 1} holds no anchored row, so the
+    matrix's own components must decide: no pocket.  And on a solver's matrix, with the
+    pairs the solver passes (small-radius and wall-wall pairs, dummies among them),
+    the answer is the plain search's."""
+    from mps.pressure import CsrPattern, assemble_pattern, unanchored
+    from mps.step import last_pressure_matrix
+    pi, pj = np.array([0, 1, 2]), np.array([1, 2, 3])
+    unknown = np.array([True, True, True, False])
+    matrix = assemble_pattern(CsrPattern(pi, pj, 4), pi, pj, np.ones(3), unknown, 0.0, 1.0)
+    assert not unanchored(matrix, unknown, near=(pi[:1], pj[:1])).any()
+    solver = MpsSolver(coarse_dambreak([]))
+    seen = {}
+    original = solver.walls.graph_pairs
+
+    def keep(small):
+        seen["near"] = original(small)
+        return seen["near"]
+
+    solver.walls.graph_pairs = keep
+    with last_pressure_matrix() as kept:
+        for _ in range(3):
+            solver.step()
+    a = kept["matrix"]
+    n = a.shape[0]
+    unknown = ~solver.surface[:n]    # the last step's unknowns
+    assert seen["near"][1].max() >= n    # dummies are in the pairs and must be left out
+    np.testing.assert_array_equal(unanchored(a, unknown, near=seen["near"]), unanchored(a, unknown))
 
 
 def test_particles_behind_a_wall_face_are_mirrored_back():
