@@ -214,8 +214,8 @@ def unanchored(matrix, unknown: np.ndarray, near=None) -> np.ndarray:
     diagonal exceeds the sum of its off-diagonal magnitudes (row sum > 0).
 
     ``near``: optional index arrays ``(i, j)`` of pairs whose matrix entry is non-zero
-    whenever both are unknowns (the small-radius pairs, the wall-wall pairs): a subset
-    of the graph's edges.  The components of that sparser graph are found first; each
+    whenever both are unknowns (the small-radius pairs, the wall-wall pairs), each an
+    array or a tuple of segments: a subset of the graph's edges.  The components of that sparser graph are found first; each
     lies inside one of the matrix's, so when every one of them that holds an unknown
     holds an anchored row, no component of the matrix's is a pocket, and the search
     over the whole matrix (its cost grows with its non-zeros) is skipped.  Otherwise
@@ -233,11 +233,14 @@ def unanchored(matrix, unknown: np.ndarray, near=None) -> np.ndarray:
     rowsum = matrix @ np.ones(n)
     anchored_rows = ~unknown | (rowsum > 1e-9 * np.abs(diag))
     if near is not None:
-        i, j = near
-        keep = (i < n) & (j < n)
-        i, j = i[keep], j[keep]
-        keep = unknown[i] & unknown[j]
-        i, j = i[keep], j[keep]
+        rows, cols = [], []
+        for i, j in zip(*_segments(*near)):
+            keep = (i < n) & (j < n)
+            i, j = i[keep], j[keep]
+            keep = unknown[i] & unknown[j]
+            rows.append(i[keep])
+            cols.append(j[keep])
+        i, j = np.concatenate(rows), np.concatenate(cols)
         graph = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         n_sub, sub = connected_components(graph, directed=True, connection="weak")
         held = np.zeros(n_sub, dtype=bool)
@@ -652,9 +655,9 @@ class AmgCg:
         7.6 MB (the scaled copies and pyamg's Krylov basis); over 13 steps the run's
         traced peak fell from 192.7 to 186.9 MB, where :func:`sparsified_half` now sets
         it, and the resident peak moved within its noise (269.7-279.8 MB in four runs of
-        ``slosh bench mps`` at 0.75 mm, 277.6-279.6 MB in six before).  ``slosh bench mps`` alternated with the previous commit
-        (one core each, the machine noisy): the setup per step 4.2 and 4.8 against 5.2
-        and 5.2 ms on spheric10-roof at 5 mm, 48.3 against 57.4 ms on thesis-surge 3D
+        ``slosh bench mps`` at 0.75 mm, 277.6-279.6 MB in six before).  ``slosh bench
+        mps`` alternated with the previous commit (one core each, the machine noisy):
+        the setup per step 4.2 and 4.8 against 5.2 and 5.2 ms on spheric10-roof at 5 mm, 48.3 against 57.4 ms on thesis-surge 3D
         at 10 mm (one run each); the same iterations (16.02 against 16.06, 17.90 both)."""
         import pyamg  # noqa: PLC0415
         from pyamg.aggregation import fit_candidates, standard_aggregation  # noqa: PLC0415

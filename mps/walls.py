@@ -86,9 +86,10 @@ class PpeWalls(_Walls):
 
     def graph_pairs(self, small):
         """The small-radius pairs and the wall-wall pairs of the one-sided Laplacian
-        (the wall rows' couplings among themselves are not in the neighbour list)."""
+        (the wall rows' couplings among themselves are not in the neighbour list), as
+        segments: no copy of the pair arrays."""
         ri, rj, _ = self.rigid_lap
-        return np.concatenate([small.i, ri]), np.concatenate([small.j, rj])
+        return (small.i, ri), (small.j, rj)
 
     def laplacian_system(self, pairs, surface):
         """Segments: the neighbour list's pairs without dummies (every candidate pair,

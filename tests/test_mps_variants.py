@@ -213,7 +213,8 @@ def test_unanchored_through_a_sparser_graph_falls_back_where_it_must():
     a = kept["matrix"]
     n = a.shape[0]
     unknown = ~solver.surface[:n]    # the last step's unknowns
-    assert seen["near"][1].max() >= n    # dummies are in the pairs and must be left out
+    # dummies are in the pairs and must be left out
+    assert max(part.max() for part in seen["near"][1]) >= n
     np.testing.assert_array_equal(unanchored(a, unknown, near=seen["near"]), unanchored(a, unknown))
 
 
