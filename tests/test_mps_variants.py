@@ -310,6 +310,35 @@ def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
     assert abs(its[0] - its[1]) <= 1, its
 
 
+def test_csr_levels_change_the_cycle_by_round_off_only():
+    """csr_levels gives pyamg's BSR (1 x 1 blocks) coarse matrices and transfers CSR
+    storage: the same entries, and a V-cycle that differs by round-off only (pyamg's
+    BSR sweep subtracts each product from b_i in turn, its CSR sweep subtracts their
+    sum once): 1e-12 of the result's largest entry is some 10^4 units of round-off, and
+    any change of a transfer or of a smoother moves it by far more than that."""
+    import pyamg  # noqa: PLC0415
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import AmgCg, csr_levels, sparsified_half, v_cycle  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:   # three levels at max_coarse 500
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.0015"])).step()
+    np.random.seed(20120101)
+    ml = pyamg.smoothed_aggregation_solver(sparsified_half(kept["matrix"], 0.25), symmetry="symmetric",
+                                           max_coarse=AmgCg.MAX_COARSE, **AmgCg.SMOOTHERS)
+    assert len(ml.levels) == 3 and ml.levels[1].A.format == "bsr"
+    before = [{name: sp.csr_matrix(getattr(level, name)) for name in ("A", "P", "R") if hasattr(level, name)}
+              for level in ml.levels]
+    b = np.random.default_rng(5).standard_normal(kept["matrix"].shape[0])
+    native = v_cycle(ml, b)
+    csr_levels(ml)
+    for level, old in zip(ml.levels, before):
+        for name, matrix in old.items():
+            mine = getattr(level, name)
+            assert mine.format == "csr"
+            assert (abs(mine - matrix)).nnz == 0
+    assert np.abs(v_cycle(ml, b) - native).max() < 1e-12 * np.abs(native).max()
+
+
 def test_spectral_radius_estimate_is_pyamgs():
     """The Lanczos estimate of rho(D^-1 S) that the finest level's smoother uses agrees
     with pyamg's restarted Arnoldi on the scaled copy, and with ARPACK, to 1e-3
