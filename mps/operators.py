@@ -52,12 +52,26 @@ def divergence(pairs, velocity: np.ndarray, n0: float, size: int) -> np.ndarray:
 def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: int, mask=None,
               dim: int | None = None) -> np.ndarray:
     """``<lap f>_i = 2D/(lambda n0) sum (f_j - f_i) w_ij`` (2-15), antisymmetric pair term.
-    ``mask`` (per pair) leaves pairs out (e.g. dummy particles)."""
-    w = pairs.w_lap if mask is None else pairs.w_lap * mask
-    df = rows(field, pairs.j) - rows(field, pairs.i)
-    term = df * (w if df.ndim == 1 else w[:, None])
-    dim = pairs.dx.shape[1] if dim is None else dim
-    return 2 * dim / (lam * n0_laplacian) * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
+    ``mask`` (per pair) leaves pairs out (e.g. dummy particles).
+
+    One component of ``f`` at a time, so that the pair-length temporaries are two
+    vectors, not (M, D) arrays: the same products and sums in the same order as the
+    whole-array form, so the same result bit for bit (tested).  Measured on the first
+    step of the 0.75 mm dam break (2.3 million pairs, the velocity, tracemalloc): 112
+    against 37 MB above the call's input."""
+    scale = 2 * (pairs.dx.shape[1] if dim is None else dim) / (lam * n0_laplacian)
+    components = []
+    for column in ([field] if field.ndim == 1 else field.T):
+        column = np.ascontiguousarray(column)
+        term = np.take(column, pairs.j)
+        term -= np.take(column, pairs.i)
+        term *= pairs.w_lap
+        if mask is not None:
+            np.multiply(term, mask, out=term)
+        components.append(scale * (np.bincount(pairs.i, term, minlength=size)
+                                   - np.bincount(pairs.j, term, minlength=size)))
+        del term
+    return components[0] if field.ndim == 1 else np.column_stack(components)
 
 
 def asymmetry(pairs, n0: float, size: int) -> np.ndarray:

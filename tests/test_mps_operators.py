@@ -84,6 +84,21 @@ def test_laplacian_exact_for_quadratics(weight):
     np.testing.assert_allclose(lap[inner], 2 * (5 + 2), rtol=1e-9)
 
 
+def test_laplacian_by_component_is_the_whole_array_form():
+    """ops.laplacian works one component at a time to keep its temporaries small; the
+    products and sums are those of the whole-array form, in the same order, so the
+    result must be the same bit for bit, for a vector field with a pair mask."""
+    pos, pairs, ref = lattice_setup("zhang-wan-2011")
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal((len(pos), 2))
+    mask = rng.random(len(pairs.i)) > 0.3
+    w = pairs.w_lap * mask
+    term = (ops.rows(u, pairs.j) - ops.rows(u, pairs.i)) * w[:, None]
+    whole = 2 * 2 / (ref.lam * ref.n0_laplacian) * (ops.scatter(pairs.i, term, len(pos))
+                                                     - ops.scatter(pairs.j, term, len(pos)))
+    np.testing.assert_array_equal(ops.laplacian(pairs, u, ref.n0_laplacian, ref.lam, len(pos), mask, 2), whole)
+
+
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
 def test_divergence_and_number_density(weight):
     pos, pairs, ref = lattice_setup(weight)
