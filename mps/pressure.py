@@ -371,7 +371,17 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     memory: 305 MB resident at the 0.75 mm dam break's first build, against 251 MB
     before it).  The same couplings are kept and the same rows are left whole; the
     diagonal's lumped sum is added in another order, so it agrees to round-off
-    (tested).  Worked in blocks of ``SPARSIFY_CHUNK`` entries of the half."""
+    (tested).  Worked in blocks of ``SPARSIFY_CHUNK`` entries of the half.
+
+    The result's CSR arrays are written in place, each full row as its kept mirrors
+    (the lower triangle, transposed by SciPy's counting sort), its diagonal and its
+    kept upper entries, so the row's columns come out ascending: no COO triplets, no
+    concatenated copy of them, no conversion and no sort.  Measured 2026-12-21 on live
+    matrices (one process, the result bit for bit the triplets' one): above the call's
+    input, 59.1 against 35.5 MB on the 0.75 mm dam break (a 19.3 MB result), 9.8
+    against 9.0 MB on spheric10-roof at 5 mm; 7-14 % slower a call (the machine's speed
+    moved by 1.6 times between the runs: 60-110 against 66-108 ms at 0.75 mm), once
+    per hierarchy build."""
     if drop <= 0:
         return matrix.tocsr()
     upper, n = matrix.upper, matrix.shape[0]
@@ -388,6 +398,7 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
         magnitude = np.abs(data[a:b])
         np.maximum.at(row_max, rows_of(r0, r1), magnitude)
         np.maximum.at(row_max, cols[a:b], magnitude)
+        del magnitude
     weak = np.empty(upper.nnz, dtype=bool)
     strong = np.zeros(n, dtype=np.int64)
     for r0, r1 in blocks:
@@ -401,29 +412,89 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
         np.less(np.abs(data[a:b]), t, out=w)
         strong += np.bincount(rows[~w], minlength=n)
         strong += np.bincount(cols[a:b][~w], minlength=n)
+        del rows, t
     # a row that would keep no coupling is left whole (its mirror entries may still go)
     whole = strong == 0
-    extra = np.zeros(n)
-    parts_r, parts_c, parts_v = [], [], []
-    for r0, r1 in blocks:
+
+    def kept(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c, v, w = rows_of(r0, r1), cols[a:b], data[a:b], weak[a:b]
-        in_row = ~w | np.take(whole, rows)       # a_ij kept in row i
-        in_col = ~w | np.take(whole, c)          # a_ji kept in row j
-        extra += np.bincount(rows[~in_row], v[~in_row], minlength=n)
-        extra += np.bincount(c[~in_col], v[~in_col], minlength=n)
-        parts_r += [rows[in_row], c[in_col].astype(np.int32)]
-        parts_c += [c[in_row].astype(np.int32), rows[in_col]]
-        parts_v += [v[in_row], v[in_col]]
-    diagonal = np.arange(n, dtype=np.int32)
-    parts_r.append(diagonal)
-    parts_c.append(diagonal)
-    parts_v.append(matrix.diag + extra)
-    r, c, v = np.concatenate(parts_r), np.concatenate(parts_c), np.concatenate(parts_v)
-    del parts_r, parts_c, parts_v
-    full = sp.csr_matrix((v, (r, c)), shape=(n, n))
-    full.sort_indices()
-    return full
+        rows, c, w = rows_of(r0, r1), cols[a:b], weak[a:b]
+        # a_ij kept in row i, and its mirror a_ji kept in row j
+        return a, b, rows, c, ~w | np.take(whole, rows), ~w | np.take(whole, c)
+
+    # counts: each full row's kept upper entries and kept mirrors, and each half row's
+    # kept mirrors (the rows of the mirrors' source, transposed below).  Each block's
+    # work is a function, so that no block's temporaries outlive it
+    extra = np.zeros(n)
+    upper_count = np.zeros(n, dtype=np.int64)
+    lower_count = np.zeros(n, dtype=np.int64)
+    source_count = np.zeros(n, dtype=np.int64)
+
+    def count(r0, r1):
+        a, b, rows, c, in_row, in_col = kept(r0, r1)
+        v = data[a:b]
+        extra[:] += np.bincount(rows[~in_row], v[~in_row], minlength=n)
+        extra[:] += np.bincount(c[~in_col], v[~in_col], minlength=n)
+        upper_count[r0:r1] = np.bincount(rows[in_row] - r0, minlength=r1 - r0)
+        source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0)
+        lower_count[:] += np.bincount(c[in_col], minlength=n)
+
+    for r0, r1 in blocks:
+        count(r0, r1)
+    # the lower triangle: the kept mirrors as a CSR of the half's rows, transposed by
+    # SciPy's counting sort (which leaves each row's columns ascending)
+    source_indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(source_count, out=source_indptr[1:])
+    del source_count
+    source_cols = np.empty(int(source_indptr[-1]), dtype=np.int32)
+    source_vals = np.empty(int(source_indptr[-1]))
+
+    def mirrors(r0, r1):
+        a, b, _, c, _, in_col = kept(r0, r1)
+        o0, o1 = int(source_indptr[r0]), int(source_indptr[r1])
+        source_cols[o0:o1] = c[in_col]
+        source_vals[o0:o1] = data[a:b][in_col]
+
+    for r0, r1 in blocks:
+        mirrors(r0, r1)
+    lower = sp.csr_matrix((source_vals, source_cols, source_indptr), shape=(n, n)).T.tocsr()
+    del source_cols, source_vals, source_indptr
+    # full rows: [lower entries, diagonal, upper entries], columns ascending
+    counts = lower_count + 1 + upper_count
+    out_indptr = np.zeros(n + 1, dtype=np.int32 if int(counts.sum()) < 2**31 - 1 else np.int64)
+    np.cumsum(counts, out=out_indptr[1:])
+    del counts
+    out_cols = np.empty(int(out_indptr[-1]), dtype=out_indptr.dtype)
+    out_vals = np.empty(int(out_indptr[-1]))
+    diagonal_at = out_indptr[:-1] + lower_count
+    shift = out_indptr[:-1] - lower.indptr[:-1]
+
+    def place_lower(r0, r1):
+        a, b = int(lower.indptr[r0]), int(lower.indptr[r1])
+        at = np.arange(a, b) + np.repeat(shift[r0:r1], np.diff(lower.indptr[r0:r1 + 1]))
+        out_cols[at] = lower.indices[a:b]
+        out_vals[at] = lower.data[a:b]
+
+    # in smaller blocks: this runs beside the lower triangle and the result, where the
+    # function's memory peaks
+    for r0, r1 in (_row_blocks(lower.indptr, SPARSIFY_CHUNK >> 2) if lower.nnz else []):
+        place_lower(r0, r1)
+    del lower, shift
+    out_cols[diagonal_at] = np.arange(n)
+    out_vals[diagonal_at] = matrix.diag + extra
+
+    def place_upper(r0, r1):
+        a, b, rows, c, in_row, _ = kept(r0, r1)
+        k = np.flatnonzero(in_row)
+        first = np.zeros(r1 - r0, dtype=np.int64)
+        np.cumsum(upper_count[r0:r1 - 1], out=first[1:])
+        at = np.take(diagonal_at[r0:r1] + 1 - first, rows[k] - r0) + np.arange(len(k))
+        out_cols[at] = c[k]
+        out_vals[at] = data[a:b][k]
+
+    for r0, r1 in blocks:
+        place_upper(r0, r1)
+    return sp.csr_matrix((out_vals, out_cols, out_indptr), shape=(n, n))
 
 
 def v_cycle(ml, b: np.ndarray) -> np.ndarray:

@@ -104,7 +104,9 @@ def test_sparsified_from_the_half_is_sparsified_of_the_full():
         solver = MpsSolver(coarse_dambreak([]))
         for _ in range(5):
             solver.step()
-    halves = [SymmetricMatrix(sp.triu(small, 1, format="csr"), small.diagonal()), kept["matrix"]]
+    # and a matrix without couplings (a lone row in a block of its own)
+    halves = [SymmetricMatrix(sp.triu(small, 1, format="csr"), small.diagonal()), kept["matrix"],
+              SymmetricMatrix(sp.csr_matrix((3, 3)), np.array([1.0, 2.0, 3.0]))]
     for half in halves:
         full = half.tocsr()
         for drop in (0.0, 0.25):
