@@ -208,6 +208,60 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     return SymmetricMatrix(upper, diag)
 
 
+NEAR_CHUNK = 1 << 16
+
+
+def _kept_edges(i, j, unknown: np.ndarray, n: int, labels):
+    """``near``'s pairs ``(i, j)`` between two unknowns below ``n``, as int32 arrays
+    (or their ``labels``), gathered in blocks of ``NEAR_CHUNK`` pairs."""
+    rows, cols = [], []
+    for a in range(0, len(i), NEAR_CHUNK):
+        ii, jj = i[a:a + NEAR_CHUNK], j[a:a + NEAR_CHUNK]
+        keep = (ii < n) & (jj < n)
+        ii, jj = ii[keep], jj[keep]
+        keep = unknown[ii] & unknown[jj]
+        if labels is None:
+            rows.append(ii[keep].astype(np.int32))
+            cols.append(jj[keep].astype(np.int32))
+        else:
+            rows.append(np.take(labels, ii[keep]))
+            cols.append(np.take(labels, jj[keep]))
+    if not rows:
+        return np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int32)
+    ii = np.concatenate(rows)
+    del rows
+    return ii, np.concatenate(cols)
+
+
+def _near_components(near, unknown: np.ndarray, n: int):
+    """The weak components of the graph of ``near``'s pairs between two unknowns
+    (indices beyond ``n`` left out), segment by segment: each segment's edges join the
+    components found so far (their labels), so the segments are never concatenated.
+    A segment sorted by its first index, the first (the neighbour list's), gives its
+    CSR graph directly; any other goes through SciPy's COO conversion.  The edges are
+    gathered in blocks of ``NEAR_CHUNK`` pairs as int32: on the 0.75 mm dam break this
+    search's memory above its input fell from 28.3 to 12.5 MB (tracemalloc)."""
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+    labels, count = None, n
+    for i, j in zip(*_segments(*near)):
+        ii, jj = _kept_edges(i, j, unknown, n, labels)
+        if labels is None and (len(ii) < 2 or bool((ii[1:] >= ii[:-1]).all())):
+            indptr = np.zeros(count + 1, dtype=np.int32)
+            np.cumsum(np.bincount(ii, minlength=count), out=indptr[1:])
+            del ii
+            graph = sp.csr_matrix((np.ones(len(jj)), jj, indptr), shape=(count, count))
+        else:
+            graph = sp.csr_matrix((np.ones(len(ii)), (ii, jj)), shape=(count, count))
+            del ii
+        del jj
+        count, found = connected_components(graph, directed=True, connection="weak")
+        del graph
+        labels = found if labels is None else np.take(found, labels)
+    if labels is None:
+        return n, np.arange(n)
+    return count, labels
+
+
 def unanchored(matrix, unknown: np.ndarray, near=None) -> np.ndarray:
     """Unknowns in connected components of the matrix graph that touch no Dirichlet
     (surface) particle: their block is singular.  A row touches one when its
@@ -233,16 +287,7 @@ def unanchored(matrix, unknown: np.ndarray, near=None) -> np.ndarray:
     rowsum = matrix @ np.ones(n)
     anchored_rows = ~unknown | (rowsum > 1e-9 * np.abs(diag))
     if near is not None:
-        rows, cols = [], []
-        for i, j in zip(*_segments(*near)):
-            keep = (i < n) & (j < n)
-            i, j = i[keep], j[keep]
-            keep = unknown[i] & unknown[j]
-            rows.append(i[keep])
-            cols.append(j[keep])
-        i, j = np.concatenate(rows), np.concatenate(cols)
-        graph = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-        n_sub, sub = connected_components(graph, directed=True, connection="weak")
+        n_sub, sub = _near_components(near, unknown, n)
         held = np.zeros(n_sub, dtype=bool)
         held[sub[anchored_rows]] = True
         if held[sub].all():

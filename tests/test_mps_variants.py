@@ -188,6 +188,25 @@ def test_unanchored_finds_pockets_without_a_surface_neighbour():
     assert not unanchored(matrix, unknown, near=(pi[:1], pj[:1])).any()
 
 
+def test_near_components_join_segments_through_their_labels():
+    """The pocket search's sparser graph is taken segment by segment, each segment's
+    edges joining the components of the ones before (sorted segments as CSR directly,
+    others through COO): the chain 0-1 | 1-2 across two segments is one component, 3
+    (no edge) and 4 (an edge to a non-unknown, 5) are alone, and a pair with an index
+    beyond the matrix (a dummy) is left out."""
+    from mps.pressure import _near_components  # noqa: PLC0415
+    unknown = np.array([True, True, True, True, True, False])
+    near = ((np.array([0, 4, 5]), np.array([2, 1])), (np.array([1, 5, 9]), np.array([1, 2])))
+    count, labels = _near_components(near, unknown, 6)
+    assert labels[0] == labels[1] == labels[2]
+    assert len({labels[0], labels[3], labels[4], labels[5]}) == 4 and count == 4
+    # an unsorted first segment gives the same components
+    count2, labels2 = _near_components(((np.array([4, 0, 5]), np.array([2, 1])),
+                                        (np.array([5, 1, 9]), np.array([1, 2]))), unknown, 6)
+    assert count2 == count and all((labels2 == labels2[k]).tolist() == (labels == labels[k]).tolist()
+                                   for k in range(6))
+
+
 def test_unanchored_through_a_sparser_graph_falls_back_where_it_must():
     """A chain 0-1-2-3 with 3 on the surface is anchored through 2; given only the
     pair 0-1, the sparser graph's component {0, 1} holds no anchored row, so the
