@@ -52,7 +52,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
     import mps.step as step_module  # noqa: PLC0415
     from slosh.case import load_case  # noqa: PLC0415
     try:
-        with threadpool_limits(limits=1), step_module.last_pressure_matrix() as last:
+        with threadpool_limits(limits=1):
             case = load_case(case_name, overrides)
             # what the process holds before the solver exists (the interpreter, NumPy,
             # SciPy and pyamg, the parsed case): the peak above it is the solver's own.
@@ -73,6 +73,12 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
                 iterations.append(solver.step().iterations)
             wall = time.perf_counter() - t0
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
+            # the matrix for the product's price comes from one more, untimed, step: kept
+            # through the timed ones, each step's matrix lived on while the next step
+            # built its own, and that raised the peak (measured 2026-12-21 on the 0.75 mm
+            # dam break: 278.8 against 255.8 MB resident, one script each)
+            with step_module.last_pressure_matrix() as last:
+                solver.step()
             spmv = _spmv_seconds(last["matrix"])
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         counts = solver.layout.counts
