@@ -111,16 +111,23 @@ class CsrPattern:
 
 def _in_csr_order(pi, pj, n: int) -> bool:
     """Whether the pairs, segment after segment, are sorted by row then column with no
-    repeats (then their values are already ``U``'s CSR values)."""
+    repeats (then their values are already ``U``'s CSR values).  Checked in blocks of
+    ``ORDER_CHUNK`` pairs, each with the last pair of the one before: the keys
+    ``i n + j`` of a whole neighbour list (int64, with their differences) took 48 MB on
+    the 0.75 mm dam break, at the pattern's build."""
     last = -1
     for a, b in zip(pi, pj):
-        if len(a) == 0:
-            continue
-        key = a.astype(np.int64) * n + b
-        if key[0] <= last or (len(key) > 1 and not (np.diff(key) > 0).all()):
-            return False
-        last = int(key[-1])
+        for start in range(0, len(a), ORDER_CHUNK):
+            key = a[start:start + ORDER_CHUNK].astype(np.int64)
+            key *= n
+            key += b[start:start + ORDER_CHUNK]
+            if key[0] <= last or (len(key) > 1 and not (np.diff(key) > 0).all()):
+                return False
+            last = int(key[-1])
     return True
+
+
+ORDER_CHUNK = 1 << 16
 
 
 class SymmetricMatrix(spla.LinearOperator):
