@@ -88,7 +88,7 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     near = np.concatenate(near_parts) if near_parts else np.zeros(0, dtype=np.intp)
     w_near = np.concatenate(w_parts) if w_parts else np.zeros(0)
     del near_parts, w_parts
-    si, sj = i[near], j[near]
+    si, sj = i[near].astype(np.intp, copy=False), j[near].astype(np.intp, copy=False)
     dx = rows(positions, sj)
     dx -= rows(positions, si)
     r2 = rowdot(dx, dx)
@@ -201,11 +201,19 @@ class NeighbourList:
         key.sort()
         self.n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
         key[self.n_head:] -= n * n
-        # native (int64) indices: numpy converts narrower index arrays at every gather
-        # (measured: a 566,000-pair gather 1.1 ms with int64, 3.7 ms with int32)
-        self.i = (key // n).astype(np.intp, copy=False)
-        key -= self.i * n
-        self.j = key.astype(np.intp, copy=False)
+        # int32 indices (half the list's memory: 18.2 MB on the 0.75 mm dam break, 70 MB
+        # at 10 mm in 3D): the list is only gathered through in blocks of PAIR_CHUNK
+        # pairs, where int32 is as fast (measured on 2.3 million pairs: 2.25 against
+        # 2.61 ms for one column in blocks of 2^16, against 6.7 and 2.2 ms for whole-array
+        # gathers, which numpy makes through a converted copy); the small subset, which
+        # whole-array gathers use, is int64 (pair_lists)
+        index = np.int32 if n < 2**31 else np.intp
+        i = key // n
+        key -= i * n
+        self.i = i.astype(index)
+        del i
+        self.j = key.astype(index)
+        del key
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
         return True

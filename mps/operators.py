@@ -60,16 +60,18 @@ def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: i
     step of the 0.75 mm dam break (2.3 million pairs, the velocity, tracemalloc): 112
     against 37 MB above the call's input."""
     scale = 2 * (pairs.dx.shape[1] if dim is None else dim) / (lam * n0_laplacian)
+    # native indices for the whole-array gathers and sums (the neighbour list's are int32)
+    i, j = pairs.i.astype(np.intp, copy=False), pairs.j.astype(np.intp, copy=False)
     components = []
     for column in ([field] if field.ndim == 1 else field.T):
         column = np.ascontiguousarray(column)
-        term = np.take(column, pairs.j)
-        term -= np.take(column, pairs.i)
+        term = np.take(column, j)
+        term -= np.take(column, i)
         term *= pairs.w_lap
         if mask is not None:
             np.multiply(term, mask, out=term)
-        components.append(scale * (np.bincount(pairs.i, term, minlength=size)
-                                   - np.bincount(pairs.j, term, minlength=size)))
+        components.append(scale * (np.bincount(i, term, minlength=size)
+                                   - np.bincount(j, term, minlength=size)))
         del term
     return components[0] if field.ndim == 1 else np.column_stack(components)
 

@@ -200,11 +200,14 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     for a, b, v in zip(pi, pj, w):
         diag += np.bincount(a, v, minlength=n)[:n]
         diag += np.bincount(b, v, minlength=n)[:n]
-        both = unknown[a]
-        both &= unknown[b]
-        values = source[start:start + len(v)]
-        np.multiply(v, both, out=values)
-        values *= -coefficient
+        # elementwise, so in blocks: the neighbour list's int32 indices gather as fast
+        # as int64 ones there, and numpy converts them to a copy for a whole-array gather
+        for k in range(0, len(v), ASSEMBLY_CHUNK):
+            both = unknown[a[k:k + ASSEMBLY_CHUNK]]
+            both &= unknown[b[k:k + ASSEMBLY_CHUNK]]
+            values = source[start + k:start + min(k + ASSEMBLY_CHUNK, len(v))]
+            np.multiply(v[k:k + ASSEMBLY_CHUNK], both, out=values)
+            values *= -coefficient
         start += len(v)
     known = ~unknown[:n]
     diag = np.where(known, coefficient * np.median(diag[~known]) if (~known).any() else 1.0,
@@ -216,6 +219,7 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
 
 
 NEAR_CHUNK = 1 << 16
+ASSEMBLY_CHUNK = 1 << 16
 
 
 def _kept_edges(i, j, unknown: np.ndarray, n: int, labels):
