@@ -202,11 +202,12 @@ class NeighbourList:
         self.n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
         key[self.n_head:] -= n * n
         # int32 indices (half the list's memory: 18.2 MB on the 0.75 mm dam break, 70 MB
-        # at 10 mm in 3D): the list is only gathered through in blocks of PAIR_CHUNK
-        # pairs, where int32 is as fast (measured on 2.3 million pairs: 2.25 against
-        # 2.61 ms for one column in blocks of 2^16, against 6.7 and 2.2 ms for whole-array
-        # gathers, which numpy makes through a converted copy); the small subset, which
-        # whole-array gathers use, is int64 (pair_lists)
+        # at 10 mm in 3D): the step gathers through the list in blocks of 2^16 pairs
+        # (pair_lists, the assembly's unknown mask), where int32 is as fast (measured on
+        # 2.3 million pairs: 2.25 against 2.61 ms for one column, against 6.7 and 2.2 ms
+        # for whole-array gathers, which numpy makes through a converted copy); the small
+        # subset, which whole-array gathers use, is int64 (pair_lists), and ops.laplacian
+        # (the first step's viscosity; adami-2012's at every step) converts the list once
         index = np.int32 if n < 2**31 else np.intp
         i = key // n
         key -= i * n

@@ -21,6 +21,9 @@ import scipy.sparse.linalg as spla
 
 from slosh.errors import NumericalFailure
 
+# index arrays are gathered and checked piecewise in pair_lists' blocks of pairs
+from .neighbours import PAIR_CHUNK
+
 log = logging.getLogger(__name__)
 
 
@@ -112,22 +115,19 @@ class CsrPattern:
 def _in_csr_order(pi, pj, n: int) -> bool:
     """Whether the pairs, segment after segment, are sorted by row then column with no
     repeats (then their values are already ``U``'s CSR values).  Checked in blocks of
-    ``ORDER_CHUNK`` pairs, each with the last pair of the one before: the keys
+    ``PAIR_CHUNK`` pairs, each with the last pair of the one before: the keys
     ``i n + j`` of a whole neighbour list (int64, with their differences) took 48 MB on
     the 0.75 mm dam break, at the pattern's build."""
     last = -1
     for a, b in zip(pi, pj):
-        for start in range(0, len(a), ORDER_CHUNK):
-            key = a[start:start + ORDER_CHUNK].astype(np.int64)
+        for start in range(0, len(a), PAIR_CHUNK):
+            key = a[start:start + PAIR_CHUNK].astype(np.int64)
             key *= n
-            key += b[start:start + ORDER_CHUNK]
+            key += b[start:start + PAIR_CHUNK]
             if key[0] <= last or (len(key) > 1 and not (np.diff(key) > 0).all()):
                 return False
             last = int(key[-1])
     return True
-
-
-ORDER_CHUNK = 1 << 16
 
 
 class SymmetricMatrix(spla.LinearOperator):
@@ -202,11 +202,11 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
         diag += np.bincount(b, v, minlength=n)[:n]
         # elementwise, so in blocks: the neighbour list's int32 indices gather as fast
         # as int64 ones there, and numpy converts them to a copy for a whole-array gather
-        for k in range(0, len(v), ASSEMBLY_CHUNK):
-            both = unknown[a[k:k + ASSEMBLY_CHUNK]]
-            both &= unknown[b[k:k + ASSEMBLY_CHUNK]]
-            values = source[start + k:start + min(k + ASSEMBLY_CHUNK, len(v))]
-            np.multiply(v[k:k + ASSEMBLY_CHUNK], both, out=values)
+        for k in range(0, len(v), PAIR_CHUNK):
+            both = unknown[a[k:k + PAIR_CHUNK]]
+            both &= unknown[b[k:k + PAIR_CHUNK]]
+            values = source[start + k:start + min(k + PAIR_CHUNK, len(v))]
+            np.multiply(v[k:k + PAIR_CHUNK], both, out=values)
             values *= -coefficient
         start += len(v)
     known = ~unknown[:n]
@@ -218,16 +218,14 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     return SymmetricMatrix(upper, diag)
 
 
-NEAR_CHUNK = 1 << 16
-ASSEMBLY_CHUNK = 1 << 16
 
 
 def _kept_edges(i, j, unknown: np.ndarray, n: int, labels):
     """``near``'s pairs ``(i, j)`` between two unknowns below ``n``, as int32 arrays
-    (or their ``labels``), gathered in blocks of ``NEAR_CHUNK`` pairs."""
+    (or their ``labels``), gathered in blocks of ``PAIR_CHUNK`` pairs."""
     rows, cols = [], []
-    for a in range(0, len(i), NEAR_CHUNK):
-        ii, jj = i[a:a + NEAR_CHUNK], j[a:a + NEAR_CHUNK]
+    for a in range(0, len(i), PAIR_CHUNK):
+        ii, jj = i[a:a + PAIR_CHUNK], j[a:a + PAIR_CHUNK]
         keep = (ii < n) & (jj < n)
         ii, jj = ii[keep], jj[keep]
         keep = unknown[ii] & unknown[jj]
@@ -250,7 +248,7 @@ def _near_components(near, unknown: np.ndarray, n: int):
     components found so far (their labels), so the segments are never concatenated.
     A segment sorted by its first index, the first (the neighbour list's), gives its
     CSR graph directly; any other goes through SciPy's COO conversion.  The edges are
-    gathered in blocks of ``NEAR_CHUNK`` pairs as int32: on the 0.75 mm dam break this
+    gathered in blocks of ``PAIR_CHUNK`` pairs as int32: on the 0.75 mm dam break this
     search's memory above its input fell from 28.3 to 12.5 MB (tracemalloc)."""
     from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
     labels, count = None, n
@@ -435,9 +433,9 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     concatenated copy of them, no conversion and no sort.  Measured 2026-12-21 on live
     matrices (one process, the result bit for bit the triplets' one): above the call's
     input, 59.1 against 35.5 MB on the 0.75 mm dam break (a 19.3 MB result), 9.8
-    against 9.0 MB on spheric10-roof at 5 mm; 7-14 % slower a call (the machine's speed
-    moved by 1.6 times between the runs: 60-110 against 66-108 ms at 0.75 mm), once
-    per hierarchy build."""
+    against 9.0 MB on spheric10-roof at 5 mm; 7-14 % slower a call (93.7-98.5 against
+    101.2-105.2 ms at 0.75 mm, 16.1-17.0 against 18.4-18.9 ms at 5 mm: best and median of
+    5 calls, two runs), once per hierarchy build."""
     if drop <= 0:
         return matrix.tocsr()
     upper, n = matrix.upper, matrix.shape[0]
