@@ -188,6 +188,25 @@ def test_unanchored_finds_pockets_without_a_surface_neighbour():
     assert not unanchored(matrix, unknown, near=(pi[:1], pj[:1])).any()
 
 
+def test_csr_order_check_across_blocks(monkeypatch):
+    """_in_csr_order checks the pairs in blocks of PAIR_CHUNK, each against the last
+    pair of the block before: with blocks of 4 pairs, an order that breaks (or repeats a
+    pair) exactly at a block's edge, or between two segments, must still be caught."""
+    import mps.pressure as pressure  # noqa: PLC0415
+    monkeypatch.setattr(pressure, "PAIR_CHUNK", 4)
+    i = np.array([0, 0, 1, 1, 2, 2, 2, 3, 4], dtype=np.int32)
+    j = np.array([1, 3, 2, 4, 3, 5, 6, 4, 5], dtype=np.int32)
+    assert pressure._in_csr_order((i,), (j,), 7)
+    assert pressure._in_csr_order((i[:5], i[5:]), (j[:5], j[5:]), 7)
+    for k in (3, 4, 5):      # swap pairs k and k + 1: the break at, before and after an edge
+        order = np.arange(len(i))
+        order[[k, k + 1]] = order[[k + 1, k]]
+        assert not pressure._in_csr_order((i[order],), (j[order],), 7), k
+    repeated = np.insert(np.arange(len(i)), 4, 3)     # pair 3 again, first in its block
+    assert not pressure._in_csr_order((i[repeated],), (j[repeated],), 7)
+    assert not pressure._in_csr_order((i[4:], i[:4]), (j[4:], j[:4]), 7)
+
+
 def test_near_components_join_segments_through_their_labels():
     """The pocket search's sparser graph is taken segment by segment, each segment's
     edges joining the components of the ones before (sorted segments as CSR directly,
