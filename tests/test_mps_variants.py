@@ -207,6 +207,47 @@ def test_csr_order_check_across_blocks(monkeypatch):
     assert not pressure._in_csr_order((i[4:], i[:4]), (j[4:], j[:4]), 7)
 
 
+def test_blocked_assembly_and_pocket_search_do_not_depend_on_the_block(monkeypatch):
+    """The assembly's unknown mask and the pocket search's edges are gathered in blocks
+    of PAIR_CHUNK pairs (2^16: the coarse cases fit in one).  With blocks of 31 pairs,
+    many edges inside every segment, a step's matrix must be the same bit for bit and
+    the pocket search's answer the same."""
+    import mps.pressure as pressure  # noqa: PLC0415
+    import mps.step as step_module  # noqa: PLC0415
+    results = {}
+    for chunk in (pressure.PAIR_CHUNK, 31):
+        monkeypatch.setattr(pressure, "PAIR_CHUNK", chunk)
+        seen = {}
+        solver = MpsSolver(coarse_dambreak([]))
+        original = solver.walls.graph_pairs
+
+        def keep(small, original=original, seen=seen):
+            seen["near"] = original(small)
+            return seen["near"]
+
+        solver.walls.graph_pairs = keep
+        with step_module.last_pressure_matrix() as kept:
+            for _ in range(3):
+                solver.step()
+        a = kept["matrix"]
+        unknown = ~solver.surface[:a.shape[0]]
+        # a made-up unknown set with pockets: every third candidate a surface particle
+        sparse_unknown = unknown & (np.arange(a.shape[0]) % 3 != 0)
+        (i, _), (j, _) = seen["near"]          # the small-radius segment
+        results[chunk] = (a.upper.copy(), a.diag.copy(), solver.pressure.copy(),
+                          pressure._kept_edges(i, j, sparse_unknown, a.shape[0], None),
+                          pressure._near_components(seen["near"], sparse_unknown, a.shape[0])[1])
+    (u1, d1, p1, e1, l1), (u2, d2, p2, e2, l2) = results.values()
+    assert len(i) > 30 * 31, len(i)
+    for name in ("data", "indices", "indptr"):
+        np.testing.assert_array_equal(getattr(u1, name), getattr(u2, name))
+    np.testing.assert_array_equal(d1, d2)
+    np.testing.assert_array_equal(p1, p2)
+    for x, y in zip(e1, e2):                  # the same edges, in the same order
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(l1, l2)
+
+
 def test_near_components_join_segments_through_their_labels():
     """The pocket search's sparser graph is taken segment by segment, each segment's
     edges joining the components of the ones before (sorted segments as CSR directly,
