@@ -432,10 +432,11 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     kept upper entries, so the row's columns come out ascending: no COO triplets, no
     concatenated copy of them, no conversion and no sort.  Measured 2026-12-21 on live
     matrices (one process, the result bit for bit the triplets' one): above the call's
-    input, 59.1 against 35.5 MB on the 0.75 mm dam break (a 19.3 MB result), 9.8
+    input, 59.1 against 33.2 MB on the 0.75 mm dam break (a 19.3 MB result), 9.8
     against 9.0 MB on spheric10-roof at 5 mm; 7-14 % slower a call (93.7-98.5 against
     101.2-105.2 ms at 0.75 mm, 16.1-17.0 against 18.4-18.9 ms at 5 mm: best and median of
-    5 calls, two runs), once per hierarchy build."""
+    5 calls, two runs, before the mirrors' positions replaced their values in the
+    transpose: 35.5 MB then), once per hierarchy build."""
     if drop <= 0:
         return matrix.tocsr()
     upper, n = matrix.upper, matrix.shape[0]
@@ -500,19 +501,22 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     source_indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(source_count, out=source_indptr[1:])
     del source_count
+    # the mirrors' positions in the half (int32, where values would take 8 bytes) travel
+    # through the transpose; their values are gathered when the rows are written
+    position = np.int32 if upper.nnz < 2**31 else np.int64
     source_cols = np.empty(int(source_indptr[-1]), dtype=np.int32)
-    source_vals = np.empty(int(source_indptr[-1]))
+    source_at = np.empty(int(source_indptr[-1]), dtype=position)
 
     def mirrors(r0, r1):
         a, b, _, c, _, in_col = kept(r0, r1)
         o0, o1 = int(source_indptr[r0]), int(source_indptr[r1])
         source_cols[o0:o1] = c[in_col]
-        source_vals[o0:o1] = data[a:b][in_col]
+        source_at[o0:o1] = np.flatnonzero(in_col) + a
 
     for r0, r1 in blocks:
         mirrors(r0, r1)
-    lower = sp.csr_matrix((source_vals, source_cols, source_indptr), shape=(n, n)).T.tocsr()
-    del source_cols, source_vals, source_indptr
+    lower = sp.csr_matrix((source_at, source_cols, source_indptr), shape=(n, n)).T.tocsr()
+    del source_cols, source_at, source_indptr
     # full rows: [lower entries, diagonal, upper entries], columns ascending
     counts = lower_count + 1 + upper_count
     out_indptr = np.zeros(n + 1, dtype=np.int32 if int(counts.sum()) < 2**31 - 1 else np.int64)
@@ -527,7 +531,7 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
         a, b = int(lower.indptr[r0]), int(lower.indptr[r1])
         at = np.arange(a, b) + np.repeat(shift[r0:r1], np.diff(lower.indptr[r0:r1 + 1]))
         out_cols[at] = lower.indices[a:b]
-        out_vals[at] = lower.data[a:b]
+        out_vals[at] = np.take(data, lower.data[a:b])
 
     # in smaller blocks: this runs beside the lower triangle and the result, where the
     # function's memory peaks
