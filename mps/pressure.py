@@ -433,10 +433,10 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     concatenated copy of them, no conversion and no sort.  Measured 2026-12-21 on live
     matrices (one process, the result bit for bit the triplets' one): above the call's
     input, 59.1 against 33.2 MB on the 0.75 mm dam break (a 19.3 MB result), 9.8
-    against 9.0 MB on spheric10-roof at 5 mm; 7-14 % slower a call (93.7-98.5 against
-    101.2-105.2 ms at 0.75 mm, 16.1-17.0 against 18.4-18.9 ms at 5 mm: best and median of
-    5 calls, two runs, before the mirrors' positions replaced their values in the
-    transpose: 35.5 MB then), once per hierarchy build."""
+    against 8.5 MB on spheric10-roof at 5 mm.  A call, once per hierarchy build, takes
+    1-7 % longer: 105.1-108.1 against 106.7-109.2 ms at 0.75 mm, 10.8-11.0 against
+    11.6-11.7 and 18.0-18.3 against 18.5-19.2 ms at 5 mm (best and median of 5 calls, two
+    runs; 7-14 % before the two masks became one where no row is left whole)."""
     if drop <= 0:
         return matrix.tocsr()
     upper, n = matrix.upper, matrix.shape[0]
@@ -471,11 +471,17 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     # a row that would keep no coupling is left whole (its mirror entries may still go)
     whole = strong == 0
 
-    def kept(r0, r1):
-        a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c, w = rows_of(r0, r1), cols[a:b], weak[a:b]
-        # a_ij kept in row i, and its mirror a_ji kept in row j
-        return a, b, rows, c, ~w | np.take(whole, rows), ~w | np.take(whole, c)
+    # a_ij is kept in row i unless weak or row i is left whole, its mirror a_ji in row j
+    # likewise; with no row left whole (the usual case) the two masks are one
+    any_whole = bool(whole.any())
+
+    def in_row_mask(a, b, rows):
+        kept = ~weak[a:b]
+        return kept | np.take(whole, rows) if any_whole else kept
+
+    def in_col_mask(a, b, c):
+        kept = ~weak[a:b]
+        return kept | np.take(whole, c) if any_whole else kept
 
     # counts: each full row's kept upper entries and kept mirrors, and each half row's
     # kept mirrors (the rows of the mirrors' source, transposed below).  Each block's
@@ -486,12 +492,18 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     source_count = np.zeros(n, dtype=np.int64)
 
     def count(r0, r1):
-        a, b, rows, c, in_row, in_col = kept(r0, r1)
-        v = data[a:b]
-        extra[:] += np.bincount(rows[~in_row], v[~in_row], minlength=n)
-        extra[:] += np.bincount(c[~in_col], v[~in_col], minlength=n)
+        a, b = int(indptr[r0]), int(indptr[r1])
+        rows, c, v = rows_of(r0, r1), cols[a:b], data[a:b]
+        in_row = in_row_mask(a, b, rows)
+        in_col = in_col_mask(a, b, c) if any_whole else in_row
+        out = ~in_row
+        extra[:] += np.bincount(rows[out], v[out], minlength=n)
+        if any_whole:
+            out = ~in_col
+        extra[:] += np.bincount(c[out], v[out], minlength=n)
         upper_count[r0:r1] = np.bincount(rows[in_row] - r0, minlength=r1 - r0)
-        source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0)
+        source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0) if any_whole \
+            else upper_count[r0:r1]
         lower_count[:] += np.bincount(c[in_col], minlength=n)
 
     for r0, r1 in blocks:
@@ -508,7 +520,9 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     source_at = np.empty(int(source_indptr[-1]), dtype=position)
 
     def mirrors(r0, r1):
-        a, b, _, c, _, in_col = kept(r0, r1)
+        a, b = int(indptr[r0]), int(indptr[r1])
+        c = cols[a:b]
+        in_col = in_col_mask(a, b, c)
         o0, o1 = int(source_indptr[r0]), int(source_indptr[r1])
         source_cols[o0:o1] = c[in_col]
         source_at[o0:o1] = np.flatnonzero(in_col) + a
@@ -542,8 +556,9 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     out_vals[diagonal_at] = matrix.diag + extra
 
     def place_upper(r0, r1):
-        a, b, rows, c, in_row, _ = kept(r0, r1)
-        k = np.flatnonzero(in_row)
+        a, b = int(indptr[r0]), int(indptr[r1])
+        rows, c = rows_of(r0, r1), cols[a:b]
+        k = np.flatnonzero(in_row_mask(a, b, rows))
         first = np.zeros(r1 - r0, dtype=np.int64)
         np.cumsum(upper_count[r0:r1 - 1], out=first[1:])
         at = np.take(diagonal_at[r0:r1] + 1 - first, rows[k] - r0) + np.arange(len(k))
