@@ -359,9 +359,8 @@ def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
     solver = AmgCg(drop=drop)
     solver._build(a)
     np.random.seed(20120101)
-    ref = pyamg.smoothed_aggregation_solver(sparsified_half(a, drop), symmetry="symmetric", max_coarse=500,
-                                            presmoother=("gauss_seidel", {"sweep": "forward"}),
-                                            postsmoother=("gauss_seidel", {"sweep": "backward"}))
+    ref = pyamg.smoothed_aggregation_solver(sparsified_half(a, drop), symmetry="symmetric",
+                                            max_coarse=AmgCg.MAX_COARSE, **AmgCg.SMOOTHERS)
     csr_levels(ref)
     # three levels at drop 0.25 (20,475 / 780 / 38 rows), two at 0 (its bigger aggregates)
     assert len(solver.ml.levels) == len(ref.levels) == (3 if drop else 2)
@@ -448,7 +447,7 @@ def test_v_cycle_is_pyamgs_preconditioner(spacing, max_coarse, levels):
     """mps.pressure.v_cycle applies pyamg's V-cycle without its residual norms: the result
     must be pyamg's own aspreconditioner's, bit for bit, with one, two and more levels."""
     import pyamg  # noqa: PLC0415
-    from mps.pressure import sparsified, v_cycle  # noqa: PLC0415
+    from mps.pressure import AmgCg, sparsified, v_cycle  # noqa: PLC0415
     from mps.step import last_pressure_matrix  # noqa: PLC0415
     if spacing is None:
         a = _pressure_matrix()   # 414 unknowns: one level
@@ -457,8 +456,7 @@ def test_v_cycle_is_pyamgs_preconditioner(spacing, max_coarse, levels):
             MpsSolver(load_case("dambreak-koshizuka-oka", [f"mps.spacing={spacing}"])).step()
         a = kept["matrix"].tocsr()
     ml = pyamg.smoothed_aggregation_solver(sparsified(a, 0.25), symmetry="symmetric", max_coarse=max_coarse,
-                                           presmoother=("gauss_seidel", {"sweep": "forward"}),
-                                           postsmoother=("gauss_seidel", {"sweep": "backward"}))
+                                           **AmgCg.SMOOTHERS)
     assert len(ml.levels) >= levels and (levels > 1 or len(ml.levels) == 1)
     b = np.random.default_rng(3).standard_normal(a.shape[0])
     np.testing.assert_array_equal(v_cycle(ml, b), ml.aspreconditioner(cycle="V") @ b)
