@@ -211,9 +211,9 @@ class NeighbourList:
         index = np.int32 if n < 2**31 else np.intp
         i = key // n
         key -= i * n
-        self.i = i.astype(index)
+        self.i = i.astype(index, copy=False)
         del i
-        self.j = key.astype(index)
+        self.j = key.astype(index, copy=False)
         del key
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
