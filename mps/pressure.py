@@ -12,6 +12,7 @@ optional weak compressibility of Ikeda et al. 2001, 0 by default).
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from dataclasses import dataclass
 
@@ -577,9 +578,16 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
     ``ml.solve`` computes before and after the cycle (two products with the finest
     matrix per application, one of them with the zero vector).  Measured on the 0.75 mm
     dam break (8 steps, profiled): 446 sparse products, about 56 a step, most of them
-    those norms."""
+    those norms.
+
+    A level split into its triangles (:func:`split_levels`) is smoothed by pyamg's
+    Gauss-Seidel kernel on each triangle with its diagonal: the forward sweep from the
+    zero guess reads only ``D + L`` (the upper entries meet zeros), the residual after
+    it is ``b - A x = -U x = D x - (D + U) x``, and the backward sweep is a
+    Gauss-Seidel sweep of ``D + U`` on ``b - L x``.  The same cycle to round-off.
+    """
     levels = ml.levels
-    b = np.asarray(b, dtype=levels[0].A.dtype)   # pyamg's smoothers need one dtype
+    b = np.asarray(b, dtype=np.float64)   # pyamg's smoothers need the matrices' dtype
     if len(levels) == 1:
         return ml.coarse_solver(levels[0].A, b)
     x = np.zeros_like(b)
@@ -589,17 +597,30 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
 
 def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
     level = ml.levels[lvl]
-    A = level.A
-    level.presmoother(A, x, b)
-    residual = b - A @ x
+    lower = getattr(level, "lower", None)
+    if lower is None:
+        A = level.A
+        level.presmoother(A, x, b)
+        residual = b - A @ x
+    else:
+        upper, diag, n = level.upper, level.diag, len(x)
+        level.sweep(lower.indptr, lower.indices, lower.data, x, b, 0, n, 1)
+        residual = diag * x
+        residual -= upper @ x
     coarse_b = level.R @ residual
     coarse_x = np.zeros_like(coarse_b)
     if lvl == len(ml.levels) - 2:
         coarse_x[:] = ml.coarse_solver(ml.levels[-1].A, coarse_b)
     else:
         _descend(ml, lvl + 1, coarse_x, coarse_b)
-    x += level.P @ coarse_x
-    level.postsmoother(A, x, b)
+    x += (level.P if lower is None else level.interpolation) @ coarse_x
+    if lower is None:
+        level.postsmoother(A, x, b)
+    else:
+        rhs = diag * x
+        rhs += b
+        rhs -= lower @ x
+        level.sweep(upper.indptr, upper.indices, upper.data, x, rhs, n - 1, -1, -1)
 
 
 def csr_levels(ml) -> None:
@@ -618,6 +639,131 @@ def csr_levels(ml) -> None:
             m = getattr(level, name, None)
             if m is not None and m.format == "bsr" and m.blocksize == (1, 1):
                 setattr(level, name, sp.csr_matrix(m.tocsr()))
+
+
+def split_levels(ml) -> None:
+    """Replace the matrix ``A`` of each level but the coarsest by its triangles with the
+    diagonal, ``lower`` = D + L (each row's columns ascending) and ``upper`` = D + U
+    (descending), and ``diag``: the same entries, held once (the diagonal twice), for
+    :func:`v_cycle`.  Only for a hierarchy of CSR levels (:func:`csr_levels`) smoothed
+    by :attr:`AmgCg.SMOOTHERS`, one forward Gauss-Seidel sweep before the coarse
+    correction and one backward sweep after it, which :func:`v_cycle` then applies
+    with pyamg's kernel (``amg_core.gauss_seidel``) directly; the interpolation ``P``
+    is dropped for ``R^T``.  :func:`level_matrix` gives a level's ``A`` back.
+
+    Each triangle's order puts last the entry whose unknown the sweep has just updated
+    (in ``upper``'s backward sweep, the column next to the diagonal): read first, it
+    stalls the sweep on the store before it.  Measured 2026-12-21 (spheric10-roof 2D at
+    5 mm, one captured system, finest level 13,348 rows and 264,410 entries, best of 7
+    x 200, one process): a forward sweep of the whole matrix 0.257 ms, of ``lower``
+    0.135; a backward sweep of the whole matrix 0.236 ms, of ``upper`` 0.136 with the
+    columns descending and 0.251 with them ascending."""
+    from pyamg import amg_core  # noqa: PLC0415
+    for level in ml.levels[:-1]:
+        # the interpolation is R^T, a CSC view of the restriction: P need not be held
+        # (as fast: 36.6 against 36.5 us at 5 mm's finest level; 2.9 MB at the 0.75 mm
+        # dam break, released before the triangles are formed)
+        level.P = None
+        level.interpolation = level.R.T
+        level.lower, level.upper, level.diag = triangles(level.A)
+        level.A = None
+        level.sweep = amg_core.gauss_seidel
+
+
+def _owner(array: np.ndarray) -> np.ndarray:
+    """The array that owns ``array``'s memory, where ``array`` is a whole view of it."""
+    while isinstance(array.base, np.ndarray) and array.base.shape == array.shape \
+            and array.base.dtype == array.dtype and array.base.ctypes.data == array.ctypes.data:
+        array = array.base
+    return array
+
+
+def level_matrix(level) -> sp.csr_matrix:
+    """A hierarchy level's matrix, also after :func:`split_levels`."""
+    if getattr(level, "lower", None) is None:
+        return level.A
+    full = (level.lower + level.upper - sp.diags_array(level.diag)).tocsr()
+    full.sort_indices()
+    return full
+
+
+def triangles(matrix: sp.csr_matrix):
+    """``(D + L, D + U, diag)`` of a CSR matrix whose every row holds its diagonal, as
+    CSR arrays: ``D + L`` with each row's columns ascending, ``D + U`` descending (see
+    :func:`split_levels`).  ``D + L`` takes over the matrix's own arrays, compacted in
+    place and shrunk (NumPy's ``resize``), so the matrix must not be used afterwards;
+    where the arrays are also held elsewhere, ``D + L`` gets new arrays and the matrix
+    is left as it was.  Worked in blocks of whole rows of about ``SPARSIFY_CHUNK``
+    entries, so the two triangles never stand beside a whole copy of the matrix
+    (measured 2026-12-21 on the 0.75 mm dam break: a step's traced peak 164.9 MB with
+    fresh arrays for both)."""
+    matrix.sort_indices()
+    n = matrix.shape[0]
+    # the arrays that own the memory (SciPy's constructor may hand the matrix views)
+    indptr, cols, data = matrix.indptr, _owner(matrix.indices), _owner(matrix.data)
+    matrix.indices = matrix.data = None
+    # small blocks: this runs beside the whole hierarchy, where the build's memory peaks
+    blocks = _row_blocks(indptr, SPARSIFY_CHUNK >> 3) if len(cols) else []
+
+    def rows_of(r0, r1):
+        return np.repeat(np.arange(r0, r1, dtype=cols.dtype), np.diff(indptr[r0:r1 + 1]))
+
+    # each row's diagonal: its position gives the row's count of entries at or left of it
+    # (the columns ascend), the rest and the diagonal go right
+    lower_count = np.zeros(n, dtype=np.int64)
+    diag = np.zeros(n, dtype=data.dtype)
+    for r0, r1 in blocks:
+        a, b = int(indptr[r0]), int(indptr[r1])
+        on = np.flatnonzero(cols[a:b] == rows_of(r0, r1))
+        if len(on) != r1 - r0:
+            matrix.indices, matrix.data = cols, data
+            raise ValueError("triangles: every row needs its diagonal entry, once")
+        lower_count[r0:r1] = on + (a + 1) - indptr[r0:r1]
+        diag[r0:r1] = data[a:b][on]
+    upper_count = np.diff(indptr) - lower_count + 1
+    lower_indptr = np.zeros(n + 1, dtype=indptr.dtype)
+    np.cumsum(lower_count, out=lower_indptr[1:])
+    upper_indptr = np.zeros(n + 1, dtype=indptr.dtype)
+    np.cumsum(upper_count, out=upper_indptr[1:])
+    # D + U gathered: its m-th place in row r (from upper_indptr[r]) takes the row's
+    # entry m from its end, indptr[r + 1] - 1 - m
+    upper_cols = np.empty(int(upper_indptr[-1]), dtype=cols.dtype)
+    upper_vals = np.empty(int(upper_indptr[-1]), dtype=data.dtype)
+    for r0, r1 in blocks:
+        o0, o1 = int(upper_indptr[r0]), int(upper_indptr[r1])
+        source = np.repeat(indptr[r0 + 1:r1 + 1] + upper_indptr[r0:r1] - 1, upper_count[r0:r1])
+        source -= np.arange(o0, o1)
+        upper_cols[o0:o1], upper_vals[o0:o1] = cols[source], data[source]
+    upper = sp.csr_matrix((upper_vals, upper_cols, upper_indptr), shape=matrix.shape)
+    source = None
+    # D + L in place where the matrix's arrays are its own alone (held by nothing but
+    # these names: the test NumPy's resize makes), else in new arrays
+    in_place = cols.base is None and data.base is None and sys.getrefcount(cols) == sys.getrefcount(data) == 2
+    if in_place:
+        lower_cols, lower_vals = cols, data
+    else:
+        matrix.indices, matrix.data = cols, data     # left as they were, for their holders
+        lower_cols = np.empty(int(lower_indptr[-1]), dtype=cols.dtype)
+        lower_vals = np.empty(int(lower_indptr[-1]), dtype=data.dtype)
+    # each row's first entries, gathered; in place, each block's part moves to
+    # lower_indptr[r0] <= indptr[r0], never past the next block's start
+    # (lower_indptr[r1] <= indptr[r1]), and is taken before it is written
+    for r0, r1 in blocks:
+        o0, o1 = int(lower_indptr[r0]), int(lower_indptr[r1])
+        source = np.repeat(indptr[r0:r1] - lower_indptr[r0:r1], lower_count[r0:r1])
+        source += np.arange(o0, o1)
+        lower_cols[o0:o1], lower_vals[o0:o1] = cols[source], data[source]
+    del source
+    if in_place:
+        size = int(lower_indptr[-1])
+        del cols, data
+        try:
+            lower_cols.resize(size)
+            lower_vals.resize(size)
+        except ValueError:      # a tracer or debugger holds the frame's names
+            lower_cols, lower_vals = lower_cols[:size].copy(), lower_vals[:size].copy()
+    lower = sp.csr_matrix((lower_vals, lower_cols, lower_indptr), shape=matrix.shape)
+    return lower, upper, diag
 
 
 def spectral_radius_scaled(matrix: sp.csr_matrix, diag: np.ndarray, steps: int = 30) -> float:
@@ -655,13 +801,16 @@ def spectral_radius_scaled(matrix: sp.csr_matrix, diag: np.ndarray, steps: int =
     return float(np.abs(np.linalg.eigvalsh(tridiagonal)).max())
 
 
-def smoothed_prolongator(matrix: sp.csr_matrix, tentative: sp.csr_matrix, omega: float = 4.0 / 3.0) -> sp.csr_matrix:
+def smoothed_prolongator(matrix: sp.csr_matrix, tentative: sp.csr_matrix, omega: float = 4.0 / 3.0,
+                         rho: float | None = None) -> sp.csr_matrix:
     """``P = (I - omega/rho D^-1 S) T``: pyamg's Jacobi prolongation smoother (degree
     1, diagonal weighting, no filter) for a CSR ``matrix`` S, computed as ``T - c
     (S T)`` with the row scaling ``c = omega / (rho D)`` applied to the product, so that
-    no scaled copy of S is formed (pyamg forms two)."""
+    no scaled copy of S is formed (pyamg forms two).  ``rho``, the spectral radius of
+    ``D^-1 S``, is estimated (:func:`spectral_radius_scaled`) unless given."""
     diag = matrix.diagonal()
-    rho = spectral_radius_scaled(matrix, diag)
+    if rho is None:
+        rho = spectral_radius_scaled(matrix, diag)
     product = (matrix @ tentative).tocsr()
     product.data *= np.repeat(omega / (rho * diag), np.diff(product.indptr))
     return (tentative - product).tocsr()
@@ -688,6 +837,15 @@ class AmgCg:
     schedule would.  The price is counted in iterations, not seconds, so that the
     schedule, and so the results, do not depend on the machine's load.  A solve that
     does not converge with a reused hierarchy is continued with a new one.
+
+    The finest level's spectral radius ``rho(D^-1 S)``, which weights the prolongation
+    smoother, is estimated at the first build after :meth:`invalidate` and kept for the
+    builds after it.  Measured 2026-12-21 at every build of whole runs (spheric10-roof
+    2D at 5 mm, 300 steps, 40 builds; spheric10-lateral-water at 10 mm, ``stabilised``,
+    1,500 steps, 194 builds; the 3 mm dam break, 600 steps, 82 builds) it stayed within
+    1.231-1.271, and on captured systems a rho 10 % off either way left CG at 12
+    iterations (13 once); the estimate took 7.6 of a 36.5 ms build at 5 mm, and 29 of
+    137 ms on thesis-surge 3D at 15 mm.
 
     Measured before this rule (thesis-surge 3D at 10 mm, 14 steps from rest): 12
     iterations on a fresh hierarchy, 17 one step later, 19-23 for the next seven; the
@@ -723,9 +881,12 @@ class AmgCg:
     # 2026-12-14 (one captured system per case, median of 5 builds against 5 solves per
     # iteration, one process) 20.4 on spheric10-lateral-water 2D at 8 mm, 24.3 on the
     # 1.5 mm dam break, 20.3 at 0.75 mm, 23.9 on thesis-surge 3D at 15 mm (12.5 on the
-    # 3 mm dam break, whose build is mostly fixed cost).  A price of 12, from a first
-    # estimate, rebuilt too often in 2D (spheric10-lateral-water 8 mm 127-153 s against
-    # 116-122 s without the rule)
+    # 3 mm dam break, whose build is mostly fixed cost); again 2026-12-21, with the
+    # spectral radius kept between builds and the cheaper V-cycle (best of 3 x 5 builds
+    # against CG solves): 24.3 on spheric10-roof 2D at 5 mm, 22.0 on the 1.5 mm dam
+    # break, 24.5 on spheric10-lateral-water at 8 mm, 17.7 on thesis-surge at 15 mm.  A
+    # price of 12, from a first estimate, rebuilt too often in 2D
+    # (spheric10-lateral-water 8 mm 127-153 s against 116-122 s without the rule)
     BUILD_IN_ITERATIONS = 24
 
     name = "amg-cg"
@@ -738,6 +899,7 @@ class AmgCg:
         self.base_iterations = 0
         self.excess = 0     # iterations beyond the base since the last build
         self.rebuilds = 0
+        self.rho = None     # the finest level's spectral radius, kept until invalidate()
 
     @classmethod
     def from_config(cls, cfg) -> "AmgCg":
@@ -745,6 +907,7 @@ class AmgCg:
 
     def invalidate(self) -> None:
         self.ml = None
+        self.rho = None
 
     def _build(self, matrix):
         # the spectral-radius estimates start from random vectors (numpy's global
@@ -765,6 +928,9 @@ class AmgCg:
             self.ml = self._hierarchy(fine)
             del fine
             csr_levels(self.ml)
+            assert self.SMOOTHERS == {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
+                                      "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
+            split_levels(self.ml)
         finally:
             np.random.set_state(saved)
         self.age = 0
@@ -820,7 +986,9 @@ class AmgCg:
             candidates = relax @ np.ones((n, 1))
             tentative, coarse_candidates = fit_candidates(aggregates, candidates)
             del aggregates
-            P = smoothed_prolongator(fine, tentative.tocsr())
+            if self.rho is None:
+                self.rho = spectral_radius_scaled(fine, fine.diagonal())
+            P = smoothed_prolongator(fine, tentative.tocsr(), rho=self.rho)
             del tentative
             R = P.T.tocsr()
             # handed to pyamg in BSR of 1 x 1 blocks, the format its own Galerkin product
@@ -844,8 +1012,8 @@ class AmgCg:
     def preconditioner(self) -> spla.LinearOperator:
         """The hierarchy's V-cycle as an operator (:func:`v_cycle`)."""
         ml = self.ml
-        A = ml.levels[0].A
-        return spla.LinearOperator(A.shape, matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=A.dtype)
+        n = ml.levels[0].R.shape[1] if len(ml.levels) > 1 else ml.levels[0].A.shape[0]
+        return spla.LinearOperator((n, n), matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=np.float64)
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()

@@ -351,7 +351,7 @@ def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
     hierarchy takes as many iterations, give or take one."""
     import scipy.sparse as sp  # noqa: PLC0415
     import pyamg  # noqa: PLC0415
-    from mps.pressure import AmgCg, _cg, csr_levels, sparsified_half  # noqa: PLC0415
+    from mps.pressure import AmgCg, _cg, csr_levels, level_matrix, sparsified_half  # noqa: PLC0415
     from mps.step import last_pressure_matrix  # noqa: PLC0415
     with last_pressure_matrix() as kept:   # 20,475 unknowns
         MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.0015"])).step()
@@ -364,9 +364,11 @@ def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
     csr_levels(ref)
     # three levels at drop 0.25 (20,475 / 780 / 38 rows), two at 0 (its bigger aggregates)
     assert len(solver.ml.levels) == len(ref.levels) == (3 if drop else 2)
-    for level in solver.ml.levels:
-        assert level.A.format == "csr" and all(m.format == "csr" for m in (getattr(level, "P", None),
-                                                                          getattr(level, "R", None)) if m is not None)
+    # the levels are split into their triangles (split_levels), the coarsest kept whole
+    for level in solver.ml.levels[:-1]:
+        assert level.A is None and level.P is None and level.R.format == "csr"
+        assert level.lower.format == level.upper.format == "csr"
+    assert solver.ml.levels[-1].A.format == "csr"
 
     def same(mine, theirs, exact=False):
         mine, theirs = sp.csr_matrix(mine), sp.csr_matrix(theirs)
@@ -380,11 +382,11 @@ def test_amg_hierarchy_is_pyamgs_smoothed_aggregation(drop):
             np.testing.assert_allclose(mine.data, theirs.data, rtol=1e-3, atol=1e-3 * np.abs(theirs.data).max())
 
     mine, theirs = solver.ml.levels[0], ref.levels[0]
-    same(mine.A, theirs.A, exact=True)
+    same(level_matrix(mine), theirs.A, exact=True)
     np.testing.assert_array_equal(mine.B, theirs.B)
-    same(mine.P, theirs.P)
+    same(mine.R.T, theirs.P)
     same(mine.R, theirs.R)
-    same(solver.ml.levels[1].A, ref.levels[1].A)
+    same(level_matrix(solver.ml.levels[1]), ref.levels[1].A)
     b = np.random.default_rng(5).standard_normal(a.shape[0])
     its = [_cg(a, b, None, m, 1e-8, 200)[1] for m in (solver.preconditioner(), ref.aspreconditioner(cycle="V"))]
     assert abs(its[0] - its[1]) <= 1, its
@@ -440,6 +442,110 @@ def test_spectral_radius_estimate_is_pyamgs():
     operator = spla.LinearOperator(fine.shape, matvec=lambda x: scale * (fine @ (scale * x)))
     arpack = spla.eigsh(operator, k=1, which="LA", tol=1e-8)[0][0]
     assert abs(mine / theirs - 1) < 1e-3 and abs(mine / arpack - 1) < 1e-3, (mine, theirs, arpack)
+
+
+def _symmetric_test_matrix(n=400, seed=2):
+    import scipy.sparse as sp  # noqa: PLC0415
+    m = sp.random(n, n, 0.05, random_state=seed, format="csr")
+    return (m + m.T + 10 * sp.eye(n)).tocsr()
+
+
+@pytest.mark.parametrize("keep_a_view", [False, True])
+def test_triangles_are_the_matrix_in_two_halves(monkeypatch, keep_a_view):
+    """triangles: D + L with each row's columns ascending, D + U descending, the
+    diagonal: the matrix's own entries, exactly, whatever the block size (blocks of 37
+    entries here against 32,768 in the solver), whether the matrix's arrays are taken
+    over in place or, held elsewhere too, left alone."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    import mps.pressure as pressure  # noqa: PLC0415
+    monkeypatch.setattr(pressure, "SPARSIFY_CHUNK", 37 << 3)
+    full = _symmetric_test_matrix()
+    matrix = full.copy()
+    held = matrix.data[:5] if keep_a_view else None
+    lower, upper, diag = pressure.triangles(matrix)
+    if keep_a_view:                   # left as it was, for the view's holder
+        assert abs(matrix - full).nnz == 0
+    else:
+        assert matrix.data is None    # the matrix gave its arrays away
+    assert (abs(lower - sp.tril(full)).nnz, abs(upper - sp.triu(full)).nnz) == (0, 0)
+    np.testing.assert_array_equal(diag, full.diagonal())
+    for m, rising in ((lower, True), (upper, False)):
+        for r in range(full.shape[0]):
+            c = np.diff(m.indices[m.indptr[r]:m.indptr[r + 1]])
+            assert (c > 0).all() if rising else (c < 0).all()
+    # the diagonal closes each row of both: the entry the sweep has just updated comes last
+    assert (lower.indices[lower.indptr[1:] - 1] == np.arange(full.shape[0])).all()
+    assert (upper.indices[upper.indptr[1:] - 1] == np.arange(full.shape[0])).all()
+    if held is not None:
+        np.testing.assert_array_equal(held, full.data[:5])   # the view is untouched
+
+
+def test_triangles_refuse_a_row_without_its_diagonal():
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import triangles  # noqa: PLC0415
+    m = _symmetric_test_matrix().tolil()
+    m[3, 3] = 0
+    with pytest.raises(ValueError, match="diagonal"):
+        triangles(sp.csr_matrix(m.tocsr()))  # the zero is not stored
+
+
+@pytest.mark.parametrize("max_coarse", [500, 50])
+def test_split_levels_change_the_cycle_by_round_off_only(max_coarse):
+    """The V-cycle of a hierarchy split into triangles (the forward sweep on D + L, the
+    residual as D x - (D + U) x, the backward sweep of D + U on b - L x, the
+    interpolation by R^T) is the whole matrices' cycle to round-off: 1e-12 of the
+    result's largest entry is some 10^4 units of it, while a wrong triangle, a sweep in
+    the wrong direction or a lost diagonal moves the result by its own size.  CG takes
+    the same iterations with either."""
+    import copy  # noqa: PLC0415
+    import pyamg  # noqa: PLC0415
+    from mps.pressure import AmgCg, _cg, csr_levels, level_matrix, sparsified, split_levels, v_cycle  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    a = kept["matrix"].tocsr()
+    ml = pyamg.smoothed_aggregation_solver(sparsified(a, 0.25), symmetry="symmetric", max_coarse=max_coarse,
+                                           **AmgCg.SMOOTHERS)
+    csr_levels(ml)
+    assert len(ml.levels) >= (3 if max_coarse == 50 else 2)
+    whole = copy.deepcopy(ml)
+    split_levels(ml)
+    for mine, theirs in zip(ml.levels, whole.levels):
+        assert abs(level_matrix(mine) - theirs.A).nnz == 0
+    b = np.random.default_rng(3).standard_normal(a.shape[0])
+    plain = v_cycle(whole, b)
+    assert np.abs(v_cycle(ml, b) - plain).max() < 1e-12 * np.abs(plain).max()
+    operators = [spla_operator(m, a.shape[0]) for m in (whole, ml)]
+    assert len({_cg(a, b, None, m, 1e-8, 200)[1] for m in operators}) == 1
+
+
+def spla_operator(ml, n):
+    import scipy.sparse.linalg as spla  # noqa: PLC0415
+    from mps.pressure import v_cycle  # noqa: PLC0415
+    return spla.LinearOperator((n, n), matvec=lambda r: v_cycle(ml, np.ravel(r)), dtype=np.float64)
+
+
+def test_amg_keeps_the_spectral_radius_until_invalidated(monkeypatch):
+    """The prolongation smoother's spectral radius is estimated at the first build and
+    kept for the next ones (measured to stay within 1.231-1.271 over whole 2D runs), and
+    estimated again after invalidate() (checkpoints), so that a resumed run builds as
+    the uninterrupted one does."""
+    import mps.pressure as pressure  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    calls = []
+    estimate = pressure.spectral_radius_scaled
+    monkeypatch.setattr(pressure, "spectral_radius_scaled", lambda m, d, *a: calls.append(1) or estimate(m, d, *a))
+    solver = pressure.AmgCg()
+    solver._build(kept["matrix"])
+    rho = solver.rho
+    solver._build(kept["matrix"])
+    assert len(calls) == 1 and solver.rho == rho and 1.1 < rho < 1.4
+    solver.invalidate()
+    assert solver.rho is None
+    solver._build(kept["matrix"])
+    assert len(calls) == 2 and solver.rho == rho     # seeded: the same estimate
 
 
 @pytest.mark.parametrize("spacing, max_coarse, levels", [(None, 500, 1), (0.003, 500, 2), (0.003, 50, 3)])
