@@ -922,6 +922,9 @@ class AmgCg:
             # from the half matrix: the full one is never formed
             fine = sparsified_half(matrix, self.drop) if isinstance(matrix, SymmetricMatrix) \
                 else sparsified(matrix, self.drop)
+            if fine is matrix:
+                # drop 0 on a whole matrix: the hierarchy takes its arrays over (split_levels)
+                fine = matrix.copy()
             # the finest level's strength of connection is the matrix itself (on the 0.75
             # mm dam break's matrix, against pyamg's measure, the build's peak 62 -> 44 MB
             # above its input, 181/187 -> 175/167 ms)

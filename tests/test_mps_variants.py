@@ -525,6 +525,22 @@ def spla_operator(ml, n):
     return spla.LinearOperator((n, n), matvec=lambda r: v_cycle(ml, np.ravel(r)), dtype=np.float64)
 
 
+def test_amg_leaves_the_callers_matrix_whole():
+    """The hierarchy's finest level takes over its matrix's arrays (split_levels): with
+    no sparsification (drop 0) of a whole CSR matrix it must take a copy, and the
+    caller's matrix, which CG then iterates on, stays as it was."""
+    from mps.pressure import AmgCg  # noqa: PLC0415
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:   # 5,537 unknowns: two levels
+        MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
+    a = kept["matrix"].tocsr()
+    before = a.copy()
+    b = np.random.default_rng(4).standard_normal(a.shape[0])
+    x, info, flag = AmgCg(drop=0.0)(a, b, None, 1e-8, 200)
+    assert flag == 0 and abs(a - before).nnz == 0
+    assert np.linalg.norm(a @ x - b) < 1e-7 * np.linalg.norm(b)
+
+
 def test_amg_keeps_the_spectral_radius_until_invalidated(monkeypatch):
     """The prolongation smoother's spectral radius is estimated at the first build and
     kept for the next ones (measured to stay within 1.231-1.271 over whole 2D runs), and
