@@ -70,8 +70,7 @@ def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: i
         term *= pairs.w_lap
         if mask is not None:
             np.multiply(term, mask, out=term)
-        components.append(scale * (np.bincount(i, term, minlength=size)
-                                   - np.bincount(j, term, minlength=size)))
+        components.append(scale * (scatter(i, term, size) - scatter(j, term, size)))
         del term
     return components[0] if field.ndim == 1 else np.column_stack(components)
 

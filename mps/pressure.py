@@ -219,8 +219,6 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     return SymmetricMatrix(upper, diag)
 
 
-
-
 def _kept_edges(i, j, unknown: np.ndarray, n: int, labels):
     """``near``'s pairs ``(i, j)`` between two unknowns below ``n``, as int32 arrays
     (or their ``labels``), gathered in blocks of ``PAIR_CHUNK`` pairs."""
@@ -346,6 +344,11 @@ def _row_blocks(indptr, chunk: int):
     return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
 
 
+def _block_rows(indptr, r0: int, r1: int) -> np.ndarray:
+    """The row of each stored entry of rows ``r0:r1`` of a CSR matrix (int32)."""
+    return np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
+
+
 def sparsified(matrix, drop: float):
     """``matrix`` with its weak couplings removed and added to the diagonal.
 
@@ -372,7 +375,7 @@ def sparsified(matrix, drop: float):
 
     def block(r0, r1, magnitudes=True):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows = np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
+        rows = _block_rows(indptr, r0, r1)
         diagonal = rows == cols[a:b]
         magnitude = None
         if magnitudes:
@@ -444,22 +447,19 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     indptr, cols, data = upper.indptr, upper.indices, upper.data
     blocks = _row_blocks(indptr, SPARSIFY_CHUNK) if upper.nnz else []
 
-    def rows_of(r0, r1):
-        return np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
-
     # the largest off-diagonal magnitude of every full row: its half-row and its column
     row_max = np.zeros(n)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
         magnitude = np.abs(data[a:b])
-        np.maximum.at(row_max, rows_of(r0, r1), magnitude)
+        np.maximum.at(row_max, _block_rows(indptr, r0, r1), magnitude)
         np.maximum.at(row_max, cols[a:b], magnitude)
         del magnitude
     weak = np.empty(upper.nnz, dtype=bool)
     strong = np.zeros(n, dtype=np.int64)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows = rows_of(r0, r1)
+        rows = _block_rows(indptr, r0, r1)
         t = np.take(row_max, rows)
         t *= np.take(row_max, cols[a:b])
         np.sqrt(t, out=t)
@@ -476,13 +476,11 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     # likewise; with no row left whole (the usual case) the two masks are one
     any_whole = bool(whole.any())
 
-    def in_row_mask(a, b, rows):
-        kept = ~weak[a:b]
-        return kept | np.take(whole, rows) if any_whole else kept
-
-    def in_col_mask(a, b, c):
-        kept = ~weak[a:b]
-        return kept | np.take(whole, c) if any_whole else kept
+    def kept(a, b, rows):
+        """Entries a:b of the half kept in the full rows ``rows`` (their rows, for the
+        upper entries; their columns, for the mirrors)."""
+        mask = ~weak[a:b]
+        return mask | np.take(whole, rows) if any_whole else mask
 
     # counts: each full row's kept upper entries and kept mirrors, and each half row's
     # kept mirrors (the rows of the mirrors' source, transposed below).  Each block's
@@ -494,9 +492,9 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
 
     def count(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c, v = rows_of(r0, r1), cols[a:b], data[a:b]
-        in_row = in_row_mask(a, b, rows)
-        in_col = in_col_mask(a, b, c) if any_whole else in_row
+        rows, c, v = _block_rows(indptr, r0, r1), cols[a:b], data[a:b]
+        in_row = kept(a, b, rows)
+        in_col = kept(a, b, c) if any_whole else in_row
         out = ~in_row
         extra[:] += np.bincount(rows[out], v[out], minlength=n)
         if any_whole:
@@ -523,7 +521,7 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     def mirrors(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
         c = cols[a:b]
-        in_col = in_col_mask(a, b, c)
+        in_col = kept(a, b, c)
         o0, o1 = int(source_indptr[r0]), int(source_indptr[r1])
         source_cols[o0:o1] = c[in_col]
         source_at[o0:o1] = np.flatnonzero(in_col) + a
@@ -558,8 +556,8 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
 
     def place_upper(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c = rows_of(r0, r1), cols[a:b]
-        k = np.flatnonzero(in_row_mask(a, b, rows))
+        rows, c = _block_rows(indptr, r0, r1), cols[a:b]
+        k = np.flatnonzero(kept(a, b, rows))
         first = np.zeros(r1 - r0, dtype=np.int64)
         np.cumsum(upper_count[r0:r1 - 1], out=first[1:])
         at = np.take(diagonal_at[r0:r1] + 1 - first, rows[k] - r0) + np.arange(len(k))
@@ -705,16 +703,13 @@ def triangles(matrix: sp.csr_matrix):
     # small blocks: this runs beside the whole hierarchy, where the build's memory peaks
     blocks = _row_blocks(indptr, SPARSIFY_CHUNK >> 3) if len(cols) else []
 
-    def rows_of(r0, r1):
-        return np.repeat(np.arange(r0, r1, dtype=cols.dtype), np.diff(indptr[r0:r1 + 1]))
-
     # each row's diagonal: its position gives the row's count of entries at or left of it
     # (the columns ascend), the rest and the diagonal go right
     lower_count = np.zeros(n, dtype=np.int64)
     diag = np.zeros(n, dtype=data.dtype)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
-        on = np.flatnonzero(cols[a:b] == rows_of(r0, r1))
+        on = np.flatnonzero(cols[a:b] == _block_rows(indptr, r0, r1))
         if len(on) != r1 - r0:
             matrix.indices, matrix.data = cols, data
             raise ValueError("triangles: every row needs its diagonal entry, once")
@@ -892,6 +887,9 @@ class AmgCg:
     name = "amg-cg"
 
     def __init__(self, reuse: int = 8, drop: float = 0.25):
+        # split_levels' cycle is these smoothers' (v_cycle applies them itself)
+        assert self.SMOOTHERS == {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
+                                  "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
         self.reuse = reuse
         self.drop = drop
         self.ml = None
@@ -931,8 +929,6 @@ class AmgCg:
             self.ml = self._hierarchy(fine)
             del fine
             csr_levels(self.ml)
-            assert self.SMOOTHERS == {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
-                                      "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
             split_levels(self.ml)
         finally:
             np.random.set_state(saved)
