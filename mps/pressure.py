@@ -593,6 +593,12 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
     return x
 
 
+def cycle_operator(ml) -> spla.LinearOperator:
+    """:func:`v_cycle` of the hierarchy ``ml`` (split or whole) as an operator."""
+    n = ml.levels[0].R.shape[1] if len(ml.levels) > 1 else ml.levels[0].A.shape[0]
+    return spla.LinearOperator((n, n), matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=np.float64)
+
+
 def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
     level = ml.levels[lvl]
     lower = getattr(level, "lower", None)
@@ -1009,10 +1015,8 @@ class AmgCg:
         return ml
 
     def preconditioner(self) -> spla.LinearOperator:
-        """The hierarchy's V-cycle as an operator (:func:`v_cycle`)."""
-        ml = self.ml
-        n = ml.levels[0].R.shape[1] if len(ml.levels) > 1 else ml.levels[0].A.shape[0]
-        return spla.LinearOperator((n, n), matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=np.float64)
+        """The hierarchy's V-cycle as an operator (:func:`cycle_operator`)."""
+        return cycle_operator(self.ml)
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()

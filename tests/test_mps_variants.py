@@ -499,7 +499,8 @@ def test_split_levels_change_the_cycle_by_round_off_only(max_coarse):
     the same iterations with either."""
     import copy  # noqa: PLC0415
     import pyamg  # noqa: PLC0415
-    from mps.pressure import AmgCg, _cg, csr_levels, level_matrix, sparsified, split_levels, v_cycle  # noqa: PLC0415
+    from mps.pressure import (AmgCg, _cg, csr_levels, cycle_operator, level_matrix, sparsified,  # noqa: PLC0415
+                              split_levels, v_cycle)
     from mps.step import last_pressure_matrix  # noqa: PLC0415
     with last_pressure_matrix() as kept:
         MpsSolver(load_case("dambreak-koshizuka-oka", ["mps.spacing=0.003"])).step()
@@ -515,14 +516,7 @@ def test_split_levels_change_the_cycle_by_round_off_only(max_coarse):
     b = np.random.default_rng(3).standard_normal(a.shape[0])
     plain = v_cycle(whole, b)
     assert np.abs(v_cycle(ml, b) - plain).max() < 1e-12 * np.abs(plain).max()
-    operators = [spla_operator(m, a.shape[0]) for m in (whole, ml)]
-    assert len({_cg(a, b, None, m, 1e-8, 200)[1] for m in operators}) == 1
-
-
-def spla_operator(ml, n):
-    import scipy.sparse.linalg as spla  # noqa: PLC0415
-    from mps.pressure import v_cycle  # noqa: PLC0415
-    return spla.LinearOperator((n, n), matvec=lambda r: v_cycle(ml, np.ravel(r)), dtype=np.float64)
+    assert len({_cg(a, b, None, cycle_operator(m), 1e-8, 200)[1] for m in (whole, ml)}) == 1
 
 
 def test_amg_leaves_the_callers_matrix_whole():
