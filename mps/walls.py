@@ -147,8 +147,8 @@ class ExtrapolatedWalls(_Walls):
         g_eff = self._effective_gravity(t)
         near = np.flatnonzero((pairs.j >= nf) & (pairs.w_small > 0))
         i, j, w = pairs.i[near], pairs.j[near], pairs.w_small[near]
-        # r_w - r_f = -dx for the pair (fluid i, rigid j)
-        head = -ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, near))
+        # r_w - r_f = dx for the pair (fluid i, rigid j): dx = r_j - r_i (mps.neighbours.Pairs)
+        head = ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, near))
         num = np.bincount(j - nf, w * (pressure[i] + s.rho * head), minlength=s.size - nf)
         den = np.bincount(j - nf, w, minlength=s.size - nf)
         rigid = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
