@@ -143,11 +143,14 @@ def variant_list(base=()) -> list[tuple[str, str]]:
 
 
 def run_matrix(out: Path, still_duration: float = 1.0, base=()) -> list[dict]:
+    from mps.variants import REGISTRIES, required_settings  # noqa: PLC0415
     base = list(base)
     rows = []
     for key, name in variant_list(base):
         value = name if name in ("true", "false") else repr(name)
         overrides = base + ([] if key == "base" else [f"mps.{key}={value}"])
+        if key in REGISTRIES:
+            overrides += [f"mps.{k}={v!r}" for k, v in required_settings(key, name).items()]
         still = _in_child(_still, overrides, still_duration)
         front = _in_child(_front, overrides)
         sloshing = _in_child(_sloshing, overrides)

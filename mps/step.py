@@ -100,6 +100,7 @@ class MpsSolver:
         self.dummy_parent = self.layout.dummy_parent
         self.walls = REGISTRIES["wall_pressure"][cfg.wall_pressure](self)
         self.linear_solver = PRESSURE_SOLVERS[cfg.pressure_solver].from_config(cfg)
+        self.pressure_equation = REGISTRIES["pressure_equation"][cfg.pressure_equation](self)
         # no particle in a tank of height H can physically move faster than free fall from
         # the roof plus the wall speed; 20 times that is divergence, not an impact
         # constant for a case (a motion table's bound is read from its spline): found once
@@ -225,8 +226,9 @@ class MpsSolver:
         self.position[:self.n_fluid] += dt * du[:self.n_fluid]
         return bool(approaching.any())
 
-    def _pressure(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:
-        t0 = time.perf_counter()
+    def _detect(self, small: Pairs) -> tuple:
+        """``n*``, the asymmetry vector (None when the detector does not need it) and the
+        free-surface mask over all particles."""
         n_star = ops.number_density(small, self.size, self.walls.rigid_n)
         # the asymmetry vector is returned too: the shifting's surface normal reuses it
         computed = ops.asymmetry(small, self.ref.n0, self.size) if self.need_asym else None
@@ -245,6 +247,14 @@ class MpsSolver:
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
         surface |= splash_only_walls(small, surface, self.kind, self.n_fluid)
+        return n_star, computed, surface
+
+    def _pressure_standard(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:
+        """The ``koshizuka-1996`` pressure equation (:mod:`mps.consistent`): returns the
+        pressure for the gradient, the pressure to store (the same array), the surface
+        mask, the solve's info, the number of unknowns and the asymmetry vector."""
+        t0 = time.perf_counter()
+        n_star, computed, surface = self._detect(small)
         div = ops.divergence(small, self.velocity, self.ref.n0, self.size) if self.need_div else None
         rhs = self.source(n_star, div, self.rho, dt, self.ref.n0, self.cfg.gamma)
         t1 = time.perf_counter()
@@ -284,7 +294,7 @@ class MpsSolver:
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         self.timings["motion_walls"] += time.perf_counter() - t3
-        return pressure, surface, info, int(np.count_nonzero(unknown)), computed
+        return pressure, pressure, surface, info, int(np.count_nonzero(unknown)), computed
 
     # ------------------------------------------------------------------ the step
     def step(self) -> StepStats:
@@ -321,7 +331,7 @@ class MpsSolver:
                 pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l,
                                           pairs.n_head)
             self.timings["operators"] += time.perf_counter() - t0
-        pressure, surface, info, unknowns, asymmetry = self._pressure(pairs, small, dt)
+        pressure, stored, surface, info, unknowns, asymmetry = self.pressure_equation(pairs, small, dt)
         t0 = time.perf_counter()
         grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]
         if self.cfg.gradient_correction:
@@ -334,7 +344,7 @@ class MpsSolver:
         if shift is not None:
             self.position[:nf] += shift
         self.timings["operators"] += time.perf_counter() - t0
-        self.pressure, self.surface = pressure, surface
+        self.pressure, self.surface = stored, surface
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
         if self._last_system is None:

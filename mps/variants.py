@@ -6,6 +6,7 @@ names against these dictionaries and lists the valid ones in its error.
 """
 from __future__ import annotations
 
+from .consistent import PRESSURE_EQUATIONS
 from .operators import GRADIENTS
 from .pressure import PPE_SOURCES, PRESSURE_SOLVERS
 from .shifting import SHIFTING
@@ -20,6 +21,7 @@ REGISTRIES = {
     "ppe_source": PPE_SOURCES,
     "wall_pressure": WALL_PRESSURE,
     "shifting": SHIFTING,
+    "pressure_equation": PRESSURE_EQUATIONS,
 }
 
 DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
@@ -29,6 +31,7 @@ DEFAULTS = {  # MLParticle-SJTU's choices (Zhang & Wan; thesis chapter 2)
     "ppe_source": "mixed",
     "wall_pressure": "koshizuka-1996",
     "shifting": "none",
+    "pressure_equation": "koshizuka-1996",
 }
 
 # Named schemes: ``[mps] scheme = NAME`` sets these keys unless the case sets them itself.
@@ -58,6 +61,36 @@ SCHEMES = {
         "free_surface": "combined-count",
         "courant": 0.2,
     },
+    # The suite's hydrostatically consistent scheme (mps.consistent): the pressure
+    # equation whose solution in a tank at rest is rho g (top - y) exactly, the corrected
+    # gradient in its plain (P_j - P_i) form, which is exact for that line (Koshizuka's
+    # P_min form adds a repulsion where the kernel is truncated, and the tank is no
+    # longer at rest), Lind's shifting, the number-density surface test, no density-error
+    # term.  Measured 2026-12-21 against the other settings (one run each, 5 mm still
+    # tank 1 s; free sloshing at 20 particles over the depth): see the README.
+    "consistent": {
+        "gradient": "naive",
+        "gradient_correction": True,
+        "shifting": "lind-2012",
+        "shifting_coefficient": 0.2,
+        "free_surface": "combined-count",
+        "beta_count": 0.75,
+        "courant": 0.2,
+        "wall_pressure": "adami-2012",
+        "pressure_equation": "first-order-consistent",
+        "pressure_solver": "direct",
+        "gamma": 0.0,
+    },
 }
 
-__all__ = ["REGISTRIES", "DEFAULTS", "PRESSURE_SOLVERS", "SCHEMES"]
+
+
+def required_settings(key: str, name: str) -> dict:
+    """The other ``[mps]`` settings that variant ``key = name`` needs, each the first of
+    its allowed values (``slosh.case`` refuses the others): ``pressure_equation =
+    first-order-consistent`` needs the extrapolated walls and a non-symmetric solver."""
+    variant = REGISTRIES[key].get(name)   # an unknown name: the case loader refuses it
+    return {k: allowed[0] for k, allowed in getattr(variant, "requires", {}).items()}
+
+
+__all__ = ["REGISTRIES", "DEFAULTS", "PRESSURE_SOLVERS", "SCHEMES", "required_settings"]

@@ -149,6 +149,7 @@ class MpsConfig:
     ppe_source: str = "mixed"
     wall_pressure: str = "koshizuka-1996"
     shifting: str = "none"
+    pressure_equation: str = "koshizuka-1996"
     shifting_coefficient: float = 0.05
     pressure_solver: str = "amg-cg"
     gamma: float = 0.01
@@ -615,6 +616,10 @@ def _validate_mps(case: Case) -> None:
             raise CaseError(f"mps.{key}", name, f"unknown variant; valid names: {', '.join(registry)}")
     if m.pressure_solver not in PRESSURE_SOLVERS:
         raise CaseError("mps.pressure_solver", m.pressure_solver, f"valid names: {', '.join(PRESSURE_SOLVERS)}")
+    for key, allowed in REGISTRIES["pressure_equation"][m.pressure_equation].requires.items():
+        if getattr(m, key) not in allowed:
+            raise CaseError(f"mps.{key}", getattr(m, key), f"mps.pressure_equation = {m.pressure_equation} needs "
+                            f"{' or '.join(allowed)}")
     if m.spacing <= 0:
         raise CaseError("mps.spacing", m.spacing, "must be > 0 m")
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)

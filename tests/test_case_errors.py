@@ -27,7 +27,8 @@ def test_unknown_top_level_table():
 
 @pytest.mark.parametrize("key,registry_member", [
     ("weight", "zhang-wan-2011"), ("gradient", "tanaka-masunaga-2010"),
-    ("free_surface", "asymmetry"), ("ppe_source", "mixed"), ("wall_pressure", "adami-2012")])
+    ("free_surface", "asymmetry"), ("ppe_source", "mixed"), ("wall_pressure", "adami-2012"),
+    ("pressure_equation", "first-order-consistent")])
 def test_unknown_variant_lists_valid_names(key, registry_member):
     refused([f"mps.{key}='nonsense'"], rf"mps\.{key} = 'nonsense'", r"valid names", registry_member)
 
@@ -78,6 +79,16 @@ def test_cli_reports_error_and_exit_code(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "mps.weight = 'gauss'" in err and "koshizuka-1996" in err
     assert not (tmp_path / "r").exists()  # refused before any work
+
+
+@pytest.mark.parametrize("overrides,key,value", [
+    (["mps.pressure_equation='first-order-consistent'", "mps.pressure_solver='direct'"], "wall_pressure", "koshizuka-1996"),
+    (["mps.pressure_equation='first-order-consistent'", "mps.wall_pressure='adami-2012'"], "pressure_solver", "amg-cg"),
+    (["mps.scheme='consistent'", "mps.pressure_solver='jacobi-cg'"], "pressure_solver", "jacobi-cg")])
+def test_consistent_equation_refuses_what_it_cannot_use(overrides, key, value):
+    # its rigid pressures are the fluid's extrapolated, and its matrix is not symmetric (no CG)
+    allowed = {"wall_pressure": "adami-2012", "pressure_solver": "direct"}[key]
+    refused(overrides, rf"mps\.{key} = '?{value}'?", r"first-order-consistent needs", allowed)
 
 
 @pytest.mark.parametrize("value", ["-0.1", "1.0"])

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mps.step import MpsSolver
-from mps.variants import DEFAULTS, PRESSURE_SOLVERS, REGISTRIES
+from mps.variants import DEFAULTS, PRESSURE_SOLVERS, REGISTRIES, required_settings
 from slosh.case import load_case
 
 VARIANTS = [(key, name) for key, registry in REGISTRIES.items() for name in registry]
@@ -15,7 +15,8 @@ def coarse_dambreak(overrides):
 
 @pytest.mark.parametrize("key,name", VARIANTS, ids=[f"{k}={n}" for k, n in VARIANTS])
 def test_variant_runs_20_steps(key, name):
-    solver = MpsSolver(coarse_dambreak([f"mps.{key}='{name}'"]))
+    needs = [f"mps.{k}='{v}'" for k, v in required_settings(key, name).items()]
+    solver = MpsSolver(coarse_dambreak([f"mps.{key}='{name}'", *needs]))
     for _ in range(20):
         stats = solver.step()
     nf = solver.n_fluid

@@ -1,0 +1,224 @@
+"""Pressure equations, registry ``pressure_equation``.
+
+- ``koshizuka-1996`` (the thesis's, every published MPS scheme's): the Laplacian model
+  (2-15) over the pairs the wall model (``wall_pressure``) gives, a symmetric matrix
+  (:meth:`mps.step.MpsSolver._pressure_standard`).
+- ``first-order-consistent`` (this module): a pressure equation whose solution, in a
+  tank at rest on the initial lattice, is the hydrostatic line ``rho g (top - y)``
+  exactly, so that the projection returns ``u = 0`` to round-off and a still tank
+  stays still.
+
+Why the standard equation cannot: in a tank at rest ``u* = g dt`` and the pressure
+gradient must give back ``rho g`` at every fluid particle.  The corrected gradient
+(Khayyer & Gotoh 2011) does, for any pressure linear in space; but the linear
+pressure does not solve the standard equation, for two reasons, measured on the
+still tank at 5 mm (the ``stabilised`` scheme, first step): (1) the Laplacian model
+sums ``w (P_j - P_i)`` over a kernel that the free surface truncates, and for a
+linear field that sum is not zero in the four rows under the surface (the 4.01 l0
+radius), so the solution there overshoots the line by up to 49 %, and the surface
+row is thrown up at 1.04 g; (2) the walls enter through the velocity divergence of
+the fluid against the resting wall, a discrete Neumann condition whose strength
+does not match the Laplacian's (the pressure 5-10 % off the line), and the state
+rings from step to step.  The standard schemes then reach rest only through the
+density-error term and stay noisy: the still tank's fastest particle at 0.17-0.32
+``sqrt(g h)`` within 1 s.
+
+This equation changes four things, each to make the hydrostatic line its solution:
+
+1. **Rigid pressures are the fluid's, extrapolated** (Adami, Hu & Adams 2012, eq.
+   27), inside the equation: ``P_r = sum_f w_rf (P_f + rho (g - a_r).(r_r - r_f)) /
+   sum_f w_rf`` for a rigid particle with fluid neighbours in the small radius, its
+   parent wall particle's value continued the same way for a dummy without, an affine
+   map of the fluid unknowns that is exact for hydrostatic fields.  Rigid particles
+   with neither (dry walls) have no pressure: they are left out of the fluid's
+   Laplacian, like air.
+2. **The Laplacian is exact for linear fields** wherever the kernel is truncated:
+   ``<lap P>_i = 2D/(lambda n0) sum_j w_ij (P_j - P_i - r_ij . <grad P>_i)`` with the
+   corrected gradient ``<grad P>_i`` (the first-moment correction that the consistent
+   SPH Laplacians use, cf. Schwaiger 2008 and Fatehi & Manzari 2011).  On a complete
+   lattice ``sum_j w_ij r_ij = 0`` and it is the standard model; under the surface and
+   by the walls it is not.  The matrix is not symmetric: ``direct`` solves it.
+3. **The walls in the velocity divergence move at** ``u_w + dt (g - a_w)``, the
+   velocity the fluid at rest on them has after the prediction, so that the
+   divergence measures the fluid's motion relative to the wall (the part of the
+   projection's Neumann condition ``rho/dt (u* - u_w).n`` that the extrapolation in 1
+   does not already hold: ``rho (g - a_w).n``) and is zero in a tank at rest.
+4. **The density-error term acts on compression only**, ``n* > n0``: below ``n0`` it
+   would read the kernel's deficit in the rows under the free surface as an expansion
+   and pull them down.
+
+The rigid particles' pressures enter the gradient as extrapolated (negative on a wall
+above the surface, where the hydrostatic line continues); what the solver stores,
+writes and probes is clamped at zero like the fluid's.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from . import operators as ops
+from .pressure import solve
+
+
+class StandardEquation:
+    """``koshizuka-1996``: the Laplacian model over the wall model's pairs."""
+
+    requires: dict = {}
+
+    def __init__(self, solver):
+        self.s = solver
+
+    def __call__(self, pairs, small, dt):
+        return self.s._pressure_standard(pairs, small, dt)
+
+
+class ConsistentEquation:
+    """``first-order-consistent``: see the module."""
+
+    # the settings it needs (slosh.case refuses others with this list)
+    requires = {"wall_pressure": ("adami-2012",), "pressure_solver": ("direct",)}
+
+    def __init__(self, solver):
+        self.s = solver
+
+    def _rigid_map(self, small, t):
+        """``P_rigid = E P_fluid + e`` and which rigid particles have a pressure."""
+        s = self.s
+        nf, size = s.n_fluid, s.size
+        walls = s.walls
+        g_eff = walls._effective_gravity(t)
+        k = np.flatnonzero((small.i < nf) & (small.j >= nf))
+        fi, rj, w = small.i[k], small.j[k] - nf, small.w_small[k]
+        # r_r - r_f = dx for the pair (fluid i, rigid j)
+        head = s.rho * ops.rowdot(ops.rows(g_eff, rj), ops.rows(small.dx, k))
+        den = np.bincount(rj, w, minlength=size - nf)
+        wet = den > 0
+        safe = np.where(wet, den, 1.0)
+        E = sp.csr_matrix((w / safe[rj], (rj, fi)), shape=(size - nf, nf))
+        e = np.bincount(rj, w * head, minlength=size - nf) / safe
+        parent = walls.parent - nf
+        borrow = np.flatnonzero(~wet & wet[parent])
+        if len(borrow):
+            R = s.motion.rotation(t)
+            offset = walls.offset_tank[borrow] @ R.T
+            e[borrow] = e[parent[borrow]] + s.rho * ops.rowdot(g_eff[borrow], offset)
+            pick = np.arange(size - nf)
+            pick[borrow] = parent[borrow]
+            E = E[pick]
+        # the rows of the others are empty (no fluid neighbour, their own row picked)
+        defined = wet.copy()
+        defined[borrow] = True
+        e[~defined] = 0.0
+        return E, e, defined, g_eff
+
+    def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
+        """The fluid rows of the first-order-consistent Laplacian over all particles (of
+        the standard model over the same pairs with ``first_moment = False``)."""
+        s = self.s
+        nf, size, dim = s.n_fluid, s.size, s.dim
+        keep = np.flatnonzero((pairs.w_lap > 0) & (pairs.i < nf) & defined_all[pairs.i] & defined_all[pairs.j])
+        i, j, w = pairs.i[keep].astype(np.intp), pairs.j[keep].astype(np.intp), pairs.w_lap[keep]
+        c = 2 * dim / (s.ref.lam * s.ref.n0_laplacian)
+        # W symmetric, fluid rows only (j may be fluid or rigid; i < j in the list, so a
+        # fluid j's row gets the pair too)
+        rows = np.concatenate([i, j])
+        cols = np.concatenate([j, i])
+        vals = np.concatenate([w, w])
+        fluid_row = rows < nf
+        rows, cols, vals = rows[fluid_row], cols[fluid_row], vals[fluid_row]
+        W = sp.csr_matrix((vals, (rows, cols)), shape=(nf, size))
+        lap = c * (W - sp.diags_array(np.asarray(W.sum(axis=1)).ravel(), shape=(nf, size)))
+        if not first_moment:
+            return lap.tocsr()
+        # first moments b_i = sum_j w_ij (r_j - r_i)
+        dx = ops.rows(s.position, cols) - ops.rows(s.position, rows)
+        b = np.column_stack([np.bincount(rows, vals * dx[:, a], minlength=nf) for a in range(dim)])
+        # the corrected gradient's operator, fluid rows: (G_a P)_i = D/n0 sum_j (P_j - P_i)
+        # (r_j - r_i)_a w_ij / r_ij^2 over the small radius.  Every rigid particle within it
+        # of a fluid particle is wet, hence defined: no pair needs leaving out
+        unit = small.dx * (small.w_small / small.r2 * (dim / s.ref.n0))[:, None]
+        g_rows = np.concatenate([small.i, small.j])
+        g_cols = np.concatenate([small.j, small.i])
+        fluid_g = g_rows < nf
+        g_rows, g_cols = g_rows[fluid_g], g_cols[fluid_g]
+        correction = ops.correction_matrix(small, s.ref.n0, size, nf)
+        # the consistency term r_ij . <grad P>_i summed with the weights: b_i . C_i G P
+        weight = np.einsum("na,nab->nb", b, correction)
+        term = None
+        for a in range(dim):
+            # (r_j - r_i) changes sign with the pair's order
+            values = np.concatenate([unit[:, a], -unit[:, a]])[fluid_g]
+            G = sp.csr_matrix((values, (g_rows, g_cols)), shape=(nf, size))
+            G = G - sp.diags_array(np.asarray(G.sum(axis=1)).ravel(), shape=(nf, size))
+            part = sp.diags_array(weight[:, a]) @ G
+            term = part if term is None else term + part
+        return (lap - c * term).tocsr()
+
+    def __call__(self, pairs, small, dt):
+        s = self.s
+        nf, size = s.n_fluid, s.size
+        t_new = s.t + dt
+        t0 = time.perf_counter()
+        n_star, computed, surface = s._detect(small)
+        E, e, defined, g_eff = self._rigid_map(small, t_new)
+        div = None
+        if s.need_div:
+            velocity = s.velocity.copy()
+            velocity[nf:] += dt * g_eff
+            div = ops.divergence(small, velocity, s.ref.n0, size)
+        rhs = s.source(np.maximum(n_star, s.ref.n0), div, s.rho, dt, s.ref.n0, s.cfg.gamma)
+        t1 = time.perf_counter()
+        s.timings["operators"] += t1 - t0
+        defined_all = np.concatenate([np.ones(nf, dtype=bool), defined])
+        lap = self._laplacian_rows(pairs, small, defined_all)
+        # P = [I; E] P_f + [0; e]
+        A = (lap[:, :nf] + lap[:, nf:] @ E).tocsr()
+        const = lap[:, nf:] @ e
+        unknown = ~surface[:nf]
+        pockets = self._pockets(small, unknown)
+        if pockets.any():
+            unknown &= ~pockets
+            surface[:nf] |= pockets
+            s.pocket_particles += int(pockets.sum())
+        idx = np.flatnonzero(unknown)
+        matrix = A[idx][:, idx].tocsr()
+        b = rhs[idx] - const[idx]
+        t2 = time.perf_counter()
+        s.timings["pressure_assembly"] += t2 - t1
+        x, info = solve(s.linear_solver, matrix, b, s.pressure[idx], s.cfg.solver_tolerance,
+                        s.cfg.solver_max_iterations, s.t, s.step_count)
+        fluid = np.zeros(nf)
+        fluid[idx] = x
+        if s.cfg.clamp_negative_pressure:
+            np.maximum(fluid, 0.0, out=fluid)
+        pressure = np.concatenate([fluid, E @ fluid + e])
+        s.timings["pressure_solve"] += time.perf_counter() - t2
+        s.timings["pressure_setup"] += info.setup_s
+        stored = np.maximum(pressure, 0.0) if s.cfg.clamp_negative_pressure else pressure
+        return pressure, stored, surface, info, len(idx), computed
+
+    def _pockets(self, small, unknown):
+        """Unknown fluid particles in components (of the small-radius fluid graph) with no
+        surface particle among their neighbours: their block is singular (only pressure
+        differences are defined there), so they are splash, ``P = 0``."""
+        nf = self.s.n_fluid
+        k = (small.j < nf)
+        i, j = small.i[k], small.j[k]
+        both = unknown[i] & unknown[j]
+        graph = sp.csr_matrix((np.ones(int(both.sum())), (i[both], j[both])), shape=(nf, nf))
+        _, labels = connected_components(graph, directed=False)
+        touch = (unknown[i] & ~unknown[j]) | (~unknown[i] & unknown[j])
+        anchored_particles = np.zeros(nf, dtype=bool)
+        anchored_particles[np.where(unknown[i], i, j)[touch]] = True
+        anchored = np.zeros(labels.max() + 1 if nf else 0, dtype=bool)
+        anchored[labels[anchored_particles]] = True
+        return unknown & ~anchored[labels]
+
+
+PRESSURE_EQUATIONS = {
+    "koshizuka-1996": StandardEquation,
+    "first-order-consistent": ConsistentEquation,
+}

@@ -1,0 +1,78 @@
+"""The first-order-consistent pressure equation (mps.consistent) on states whose answer
+is known exactly: a linear pressure field, and the tank at rest."""
+import math
+
+import numpy as np
+import pytest
+
+from mps.particles import FLUID
+from mps.step import MpsSolver
+from slosh.case import load_case
+
+RHO, G = 1000.0, 9.81
+
+
+def _first_step(scheme, overrides=()):
+    case = load_case("hydrostatic", ["mps.spacing=0.01", f"mps.scheme={scheme}", *overrides])
+    solver = MpsSolver(case)
+    solver.step()
+    return case, solver
+
+
+@pytest.mark.parametrize("overrides", [[], ["tank.dimension=3", "tank.width=0.1"]], ids=["2d", "3d"])
+def test_tank_at_rest_is_a_fixed_point(overrides):
+    """One step from the lattice at rest: the pressure is rho g (top - y) at every fluid
+    particle (top: the surface row's centres, where P = 0) and the fluid does not move,
+    to round-off.  Tolerances: 1e-9 of rho g h and of sqrt(g h) dt-scaled velocities are
+    round-off of a solve whose entries span 1e0-1e7 (measured 2e-16 sqrt(g h))."""
+    case, solver = _first_step("consistent", overrides)
+    nf = solver.n_fluid
+    # the line at each particle's initial height (ids: its index in the layout); the step
+    # moved the fluid by g dt^2 = 1e-4 l0, and the shifting moves the top corners in 3D
+    # (not surface particles there by the count test) by up to 0.014 l0 after the solve
+    y = solver.layout.positions[solver.ids[:nf], 1]
+    top = solver.layout.positions[solver.kind == FLUID][:, 1].max()
+    line = RHO * G * (top - y)
+    scale = RHO * G * case.depth
+    assert np.abs(solver.pressure[:nf] - line).max() < 1e-9 * scale
+    speed = np.linalg.norm(solver.velocity[:nf], axis=1).max()
+    assert speed < 1e-9 * math.sqrt(G * case.depth), f"max speed {speed:.3g} m/s after one step at rest"
+
+
+def test_standard_equation_is_not_at_rest_after_one_step():
+    """The contrast that makes the test above a test: the stabilised scheme's standard
+    equation throws the surface row up (measured 1.04 g at 5 mm, the Laplacian of the
+    truncated kernel under the surface): its first step leaves the fluid moving."""
+    case, solver = _first_step("stabilised")
+    speed = np.linalg.norm(solver.velocity[:solver.n_fluid], axis=1).max()
+    assert speed > 1e-3 * math.sqrt(G * case.depth)
+
+
+@pytest.mark.parametrize("name", ["hydrostatic", "free-sloshing"])
+def test_laplacian_is_exact_for_linear_fields(name):
+    """``<lap P>`` of P = 3 + 2000 x - 5000 y (Pa, x and y in m) is zero at every fluid
+    particle, the surface rows of a flat and of a tilted surface and the corners
+    included, to round-off (1e-9 of the largest entry times the field); the standard
+    model's sum of ``w (P_j - P_i)`` alone is not (the check can fail)."""
+    from mps.consistent import ConsistentEquation  # noqa: PLC0415
+    case = load_case(name, ["mps.spacing=0.01", "mps.scheme=consistent"])
+    solver = MpsSolver(case)
+    pairs, small, _ = solver._pairs(0.0)
+    equation = ConsistentEquation(solver)
+    rows = equation._laplacian_rows(pairs, small, np.ones(solver.size, dtype=bool))
+    x, y = solver.position[:, 0], solver.position[:, 1]
+    field = 3.0 + 2000.0 * x - 5000.0 * y
+    scale = abs(rows).max() * np.abs(field).max()
+    assert np.abs(rows @ field).max() < 1e-9 * scale
+    standard = equation._laplacian_rows(pairs, small, np.ones(solver.size, dtype=bool), first_moment=False)
+    assert np.abs(standard @ field).max() > 1e-3 * scale
+
+
+def test_moving_tank_runs():
+    """The rigid particles' acceleration enters the extrapolation and the walls'
+    velocity in the divergence: 30 steps of the surge case without failing."""
+    case = load_case("thesis-surge-2d", ["mps.scheme=consistent", "mps.spacing=0.015"])
+    solver = MpsSolver(case)
+    for _ in range(30):
+        stats = solver.step()
+    assert stats.unknowns > 0 and np.isfinite(solver.pressure).all() and solver.pressure.max() > 0
