@@ -37,7 +37,8 @@ This equation changes four things, each to make the hydrostatic line its solutio
    corrected gradient ``<grad P>_i`` (the first-moment correction that the consistent
    SPH Laplacians use, cf. Schwaiger 2008 and Fatehi & Manzari 2011).  On a complete
    lattice ``sum_j w_ij r_ij = 0`` and it is the standard model; under the surface and
-   by the walls it is not.  The matrix is not symmetric: ``direct`` solves it.
+   by the walls it is not.  The matrix is not symmetric: ``amg-bicgstab`` or
+   ``direct`` solve it.
 3. **The walls in the velocity divergence move at** ``u_w + dt (g - a_w)``, the
    velocity the fluid at rest on them has after the prediction, so that the
    divergence measures the fluid's motion relative to the wall (the part of the
@@ -79,7 +80,7 @@ class ConsistentEquation:
     """``first-order-consistent``: see the module."""
 
     # the settings it needs (slosh.case refuses others with this list)
-    requires = {"wall_pressure": ("adami-2012",), "pressure_solver": ("direct",)}
+    requires = {"wall_pressure": ("adami-2012",), "pressure_solver": ("amg-bicgstab", "direct")}
 
     def __init__(self, solver):
         self.s = solver
@@ -183,13 +184,21 @@ class ConsistentEquation:
             unknown &= ~pockets
             surface[:nf] |= pockets
             s.pocket_particles += int(pockets.sum())
-        idx = np.flatnonzero(unknown)
-        matrix = A[idx][:, idx].tocsr()
-        b = rhs[idx] - const[idx]
+        # one size for every step (all fluid rows; a known particle's row is the identity,
+        # scaled like the others, with its column dropped), so that amg-bicgstab can
+        # reuse its hierarchy; negated, so that the diagonal is positive as amg-cg's
+        keep = sp.diags_array(unknown.astype(float))
+        known_diag = np.where(unknown, 0.0, np.median(np.abs(A.diagonal()[unknown])) if unknown.any() else 1.0)
+        matrix = (-(keep @ A @ keep) + sp.diags_array(known_diag)).tocsr()
+        matrix.eliminate_zeros()
+        matrix.sort_indices()
+        b = np.where(unknown, const - rhs[:nf], 0.0)
         t2 = time.perf_counter()
         s.timings["pressure_assembly"] += t2 - t1
-        x, info = solve(s.linear_solver, matrix, b, s.pressure[idx], s.cfg.solver_tolerance,
+        x, info = solve(s.linear_solver, matrix, b, np.where(unknown, s.pressure[:nf], 0.0), s.cfg.solver_tolerance,
                         s.cfg.solver_max_iterations, s.t, s.step_count)
+        idx = np.flatnonzero(unknown)
+        x = x[idx]
         fluid = np.zeros(nf)
         fluid[idx] = x
         if s.cfg.clamp_negative_pressure:

@@ -891,6 +891,7 @@ class AmgCg:
     BUILD_IN_ITERATIONS = 24
 
     name = "amg-cg"
+    krylov = staticmethod(_cg)
 
     def __init__(self, reuse: int = 8, drop: float = 0.25):
         # split_levels' cycle is these smoothers' (v_cycle applies them itself)
@@ -1024,7 +1025,7 @@ class AmgCg:
         if rebuilt:
             self._build(matrix)
         t1 = time.perf_counter()
-        x, it, res, info = _cg(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
+        x, it, res, info = self.krylov(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
         if rebuilt:
             self.base_iterations, self.excess = it, 0
         else:
@@ -1036,11 +1037,40 @@ class AmgCg:
                 t2 = time.perf_counter()
                 self._build(matrix)
                 t1 += time.perf_counter() - t2
-                x, it2, res, info = _cg(matrix, rhs, x, self.preconditioner(), tol, maxiter)
+                x, it2, res, info = self.krylov(matrix, rhs, x, self.preconditioner(), tol, maxiter)
                 it, rebuilt = it + it2, True
                 self.base_iterations, self.excess = it2, 0
         self.age += 1
         return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
+
+
+def _bicgstab(matrix, rhs, x0, preconditioner, tol, maxiter):
+    """Preconditioned BiCGSTAB; returns (x, iterations, relative residual, scipy info)."""
+    count = [0]
+
+    def cb(_):
+        count[0] += 1
+
+    x, info = spla.bicgstab(matrix, rhs, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=preconditioner, callback=cb)
+    bnorm = np.linalg.norm(rhs) or 1.0
+    return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
+
+
+class AmgBicgstab(AmgCg):
+    """BiCGSTAB preconditioned by the V-cycle of :class:`AmgCg`'s hierarchy, built from
+    the matrix's symmetric part ``(A + A^T) / 2``: for the non-symmetric matrix of
+    ``pressure_equation = first-order-consistent`` (:mod:`mps.consistent`), whose
+    asymmetry sits in the rows under the free surface and by the walls.  The same
+    reuse rule and warm start as ``amg-cg``; on a symmetric matrix the same hierarchy
+    as ``amg-cg``'s."""
+
+    name = "amg-bicgstab"
+    krylov = staticmethod(_bicgstab)
+
+    def _build(self, matrix):
+        if not isinstance(matrix, SymmetricMatrix):
+            matrix = ((matrix + matrix.T) * 0.5).tocsr()
+        super()._build(matrix)
 
 
 class _NoSetupKept:
@@ -1086,6 +1116,7 @@ class Direct(_NoSetupKept):
 
 PRESSURE_SOLVERS = {
     "amg-cg": AmgCg,
+    "amg-bicgstab": AmgBicgstab,
     "jacobi-cg": JacobiCg,
     "direct": Direct,
 }

@@ -78,7 +78,7 @@ SCHEMES = {
         "courant": 0.2,
         "wall_pressure": "adami-2012",
         "pressure_equation": "first-order-consistent",
-        "pressure_solver": "direct",
+        "pressure_solver": "amg-bicgstab",
         "gamma": 0.0,
     },
 }

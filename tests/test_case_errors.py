@@ -87,7 +87,7 @@ def test_cli_reports_error_and_exit_code(capsys, tmp_path):
     (["mps.scheme='consistent'", "mps.pressure_solver='jacobi-cg'"], "pressure_solver", "jacobi-cg")])
 def test_consistent_equation_refuses_what_it_cannot_use(overrides, key, value):
     # its rigid pressures are the fluid's extrapolated, and its matrix is not symmetric (no CG)
-    allowed = {"wall_pressure": "adami-2012", "pressure_solver": "direct"}[key]
+    allowed = {"wall_pressure": "adami-2012", "pressure_solver": "amg-bicgstab or direct"}[key]
     refused(overrides, rf"mps\.{key} = '?{value}'?", r"first-order-consistent needs", allowed)
 
 

@@ -76,3 +76,17 @@ def test_moving_tank_runs():
     for _ in range(30):
         stats = solver.step()
     assert stats.unknowns > 0 and np.isfinite(solver.pressure).all() and solver.pressure.max() > 0
+
+
+def test_iterative_and_direct_solves_agree():
+    """amg-bicgstab (the scheme's) and direct give the same pressures to solver
+    tolerance (relative 1e-6 of the largest) over 5 steps of the coarse dam break."""
+    runs = []
+    for name in ("direct", "amg-bicgstab"):
+        case = load_case("dambreak-martin-moyce", ["mps.spacing=0.0057", "mps.scheme=consistent",
+                                                   f"mps.pressure_solver={name}"])
+        solver = MpsSolver(case)
+        for _ in range(5):
+            solver.step()
+        runs.append(solver.pressure)
+    np.testing.assert_allclose(runs[1], runs[0], atol=1e-6 * runs[0].max())

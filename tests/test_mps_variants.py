@@ -594,7 +594,7 @@ def _scripted_amg(monkeypatch, counts):
         builds.append(call[0])
         self.ml, self.age = object(), 0
 
-    monkeypatch.setattr(pressure, "_cg", fake_cg)
+    monkeypatch.setattr(pressure.AmgCg, "krylov", staticmethod(fake_cg))
     monkeypatch.setattr(pressure.AmgCg, "_build", fake_build)
     monkeypatch.setattr(pressure.AmgCg, "preconditioner", lambda self: None)
     solver = pressure.AmgCg(reuse=8)
