@@ -2,20 +2,22 @@
 import json
 
 import numpy as np
+import pytest
 
 from mps.runner import run_case
 from slosh.case import load_case
 from slosh.results import load_run
 
 
-def small_case():
+def small_case(extra=()):
     # a short roll of the SPHERIC tank at coarse spacing: walls move, the free surface moves
     return load_case("spheric10-lateral-water", ["mps.spacing=0.01", "run.duration=0.12",
-                                                 "run.checkpoint_interval=0.05", "run.frame_interval=0.05"])
+                                                 "run.checkpoint_interval=0.05", "run.frame_interval=0.05", *extra])
 
 
-def test_resume_reproduces_uninterrupted_run(tmp_path):
-    case = small_case()
+@pytest.mark.parametrize("extra", [[], ["mps.scheme=consistent"]], ids=["default", "consistent"])
+def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
+    case = small_case(extra)
     full = run_case(case, tmp_path / "full")
     assert full["status"] == "complete"
     # interrupt: stop a little after the second checkpoint, then resume from it
@@ -35,7 +37,6 @@ def test_resume_reproduces_uninterrupted_run(tmp_path):
 
 
 def test_resume_refuses_a_different_case(tmp_path):
-    import pytest
     from slosh.errors import CaseError
     run_case(small_case(), tmp_path, max_steps=80)   # past the first checkpoint (0.05 s)
     assert (tmp_path / "checkpoint.npz").exists()
