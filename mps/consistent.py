@@ -46,7 +46,8 @@ This equation changes four things, each to make the hydrostatic line its solutio
    does not already hold: ``rho (g - a_w).n``) and is zero in a tank at rest.
 4. **The density-error term acts on compression only**, ``n* > n0``: below ``n0`` it
    would read the kernel's deficit in the rows under the free surface as an expansion
-   and pull them down.
+   and pull them down.  Its ``n*`` counts the rigid particles moved by
+   ``dt^2 (g - a_w)``, as 3 moves their velocity.
 
 The rigid particles' pressures enter the gradient as extrapolated (negative on a wall
 above the surface, where the hydrostatic line continues); what the solver stores,
@@ -62,6 +63,11 @@ from scipy.sparse.csgraph import connected_components
 
 from . import operators as ops
 from .pressure import solve
+
+
+# a consistent row keeps at least this share of the standard model's diagonal, or it
+# falls back to the standard row (see ConsistentEquation._laplacian_rows)
+MIN_DIAGONAL_SHARE = 0.5
 
 
 class StandardEquation:
@@ -84,6 +90,8 @@ class ConsistentEquation:
 
     def __init__(self, solver):
         self.s = solver
+        self.kept_standard = np.zeros(0, dtype=bool)
+        self.standard_rows = 0   # rows that kept the standard model, summed over the run
 
     def _rigid_map(self, small, t):
         """``P_rigid = E P_fluid + e`` and which rigid particles have a pressure."""
@@ -114,6 +122,20 @@ class ConsistentEquation:
         defined[borrow] = True
         e[~defined] = 0.0
         return E, e, defined, g_eff
+
+    def _relative_density(self, small, n_star, g_eff, dt):
+        """``n*`` of the fluid with each rigid particle moved by ``dt^2 (g - a_w)``, the
+        prediction's displacement of fluid at rest on it (as its velocity in the
+        divergence): the density term then reads the fluid's compression against the
+        wall, not the prediction's fall towards it (in a tank at rest the fall brings the
+        bottom rows 1e-5 l0 nearer the wall at 5 mm, and gamma = 0.003 lifted the whole
+        line by 0.24 % of rho g h)."""
+        s = self.s
+        nf = s.n_fluid
+        k = np.flatnonzero((small.i < nf) & (small.j >= nf))
+        moved = ops.rows(small.dx, k) + dt**2 * ops.rows(g_eff, small.j[k] - nf)
+        w = s.weight(np.sqrt(ops.rowdot(moved, moved)), s.re_s)
+        return n_star + np.bincount(small.i[k], w - small.w_small[k], minlength=s.size)
 
     def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
         """The fluid rows of the first-order-consistent Laplacian over all particles (of
@@ -156,6 +178,16 @@ class ConsistentEquation:
             G = G - sp.diags_array(np.asarray(G.sum(axis=1)).ravel(), shape=(nf, size))
             part = sp.diags_array(weight[:, a]) @ G
             term = part if term is None else term + part
+        # a particle whose kernel is mostly one-sided (splash, thin sheets) can get a
+        # first-moment term that outweighs its own coefficient: its row would lose the
+        # sign of its diagonal (measured: the 2.5 mm free sloshing's hierarchy build
+        # failing on a negative diagonal) and the system its stability.  Such rows keep
+        # the standard model; on a still tank no row does (tests/test_mps_consistent.py)
+        standard_diag = lap.diagonal()
+        consistent_diag = standard_diag - c * term.diagonal()
+        self.kept_standard = ~(consistent_diag <= MIN_DIAGONAL_SHARE * standard_diag)
+        if self.kept_standard.any():
+            term = sp.diags_array((~self.kept_standard).astype(float)) @ term
         return (lap - c * term).tocsr()
 
     def __call__(self, pairs, small, dt):
@@ -170,7 +202,8 @@ class ConsistentEquation:
             velocity = s.velocity.copy()
             velocity[nf:] += dt * g_eff
             div = ops.divergence(small, velocity, s.ref.n0, size)
-        rhs = s.source(np.maximum(n_star, s.ref.n0), div, s.rho, dt, s.ref.n0, s.cfg.gamma)
+        rhs = s.source(np.maximum(self._relative_density(small, n_star, g_eff, dt), s.ref.n0), div, s.rho, dt,
+                       s.ref.n0, s.cfg.gamma)
         t1 = time.perf_counter()
         s.timings["operators"] += t1 - t0
         defined_all = np.concatenate([np.ones(nf, dtype=bool), defined])
@@ -184,6 +217,9 @@ class ConsistentEquation:
             unknown &= ~pockets
             surface[:nf] |= pockets
             s.pocket_particles += int(pockets.sum())
+        # (the surface rows' fallback does not matter: they are Dirichlet rows)
+        self.kept_standard &= unknown
+        self.standard_rows += int(self.kept_standard.sum())
         # one size for every step (all fluid rows; a known particle's row is the identity,
         # scaled like the others, with its column dropped), so that amg-bicgstab can
         # reuse its hierarchy; negated, so that the diagonal is positive as amg-cg's

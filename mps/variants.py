@@ -79,7 +79,7 @@ SCHEMES = {
         "wall_pressure": "adami-2012",
         "pressure_equation": "first-order-consistent",
         "pressure_solver": "amg-bicgstab",
-        "gamma": 0.0,
+        "gamma": 0.003,
     },
 }
 

@@ -63,7 +63,12 @@ def test_laplacian_is_exact_for_linear_fields(name):
     x, y = solver.position[:, 0], solver.position[:, 1]
     field = 3.0 + 2000.0 * x - 5000.0 * y
     scale = abs(rows).max() * np.abs(field).max()
-    assert np.abs(rows @ field).max() < 1e-9 * scale
+    # rows whose kernel is so one-sided that they keep the standard model: the surface
+    # row's alone (Dirichlet rows in the solve), a fifth of the rows of the lattice or fewer
+    fallback = equation.kept_standard
+    surface = solver._detect(small)[2][:solver.n_fluid]
+    assert (fallback <= surface).all() and fallback.sum() <= 0.2 * solver.n_fluid
+    assert np.abs(rows @ field)[~fallback].max() < 1e-9 * scale
     standard = equation._laplacian_rows(pairs, small, np.ones(solver.size, dtype=bool), first_moment=False)
     assert np.abs(standard @ field).max() > 1e-3 * scale
 
@@ -90,3 +95,10 @@ def test_iterative_and_direct_solves_agree():
             solver.step()
         runs.append(solver.pressure)
     np.testing.assert_allclose(runs[1], runs[0], atol=1e-6 * runs[0].max())
+
+
+def test_no_row_falls_back_on_the_still_tank():
+    """The guard that gives one-sided rows the standard model (MIN_DIAGONAL_SHARE) leaves
+    the still tank's rows alone: its exactness above is the consistent model's."""
+    case, solver = _first_step("consistent")
+    assert solver.pressure_equation.kept_standard.sum() == 0

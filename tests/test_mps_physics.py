@@ -84,14 +84,8 @@ FINDINGS = {
     "gradient correction, koshizuka-1998's gradient, the count surface test, Courant 0.2, gamma 0.05 or 0.2, the "
     "koshizuka-1996 weight leave 16-44 % of those steps so; no collision or the koshizuka-1996 source diverge.  The "
     "unregularised particle distribution is the cause; the stabilised scheme, which shifts, has no such step",
-    ("dambreak_front_whole_range", "consistent"): "the front leads Martin & Moyce by up to 19.4 % (2026-12-21, one "
-    "run), 16.9 % for 2 <= t sqrt(2g/a) < 3; like the other schemes and interFoam (see stabilised's finding)",
-    ("free_sloshing_period", "consistent"): "the first-mode period is 3.1 % short of the linear period (0.8413 against "
-    "0.8680 s, 2026-12-21, one run).  Measured the same day with other surface tests in this scheme (one run each): "
-    "combined -3.9 %, combined-count at beta_count 0.7 -3.1 %, 0.75 (shipped) -2.3 % and -3.1 % in two runs of "
-    "different code paths (a prototype and this module), 0.8 and 0.85 diverge (t = 1.2 s); number-density -1.05 %, "
-    "but its still tank moves at 0.077 sqrt(g h); Koshizuka's P_min gradient with the count test at 0.85 -1.6 %, "
-    "its still tank at 0.49 sqrt(g h)",
+    ("dambreak_front_whole_range", "consistent"): "the front leads Martin & Moyce by up to 19.6 % (2026-12-21, one "
+    "run), 16.7 % for 2 <= t sqrt(2g/a) < 3; like the other schemes and interFoam (see stabilised's finding)",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 13 % short of the linear period (0.756 against 0.868 s, "
     "2026-12-15; 0.753 before) and the wave decays in 1.3 s.  Measured 2026-12-15 (one run each): the error does not "
     "fall with the spacing (-12.6 % at 5 mm, 40 particles over the depth), nor with the step (Courant 0.05: -14.8 %) "
@@ -131,7 +125,12 @@ def test_hydrostatic_bottom_pressure(request, hydrostatic):
     # 3 %: the probe averages the pressures of the wall particles (half a spacing
     # below the bottom, rho g l0 / 2 = 2.5 % above rho g h) and of the fluid particles
     # up to 2.1 l0 above them (up to 2 rho g l0 = 10 % below), weighted towards the
-    # nearest; plus the MPS pressure noise, averaged over 0.5 s
+    # nearest; plus the MPS pressure noise, averaged over 0.5 s.  Measured 2026-12-21: the
+    # exact hydrostatic line with P = 0 at the surface row's centres, as this probe reads it
+    # here, is -3.09 % (the consistent scheme's first step, which is that line to
+    # round-off, tests/test_mps_consistent.py): a scheme meets the 3 % at 20 particles over
+    # the depth only by reading above the line (consistent -1.6 %, from the slight
+    # compression its density term answers; -2.95 % without that term)
     assert abs(mean / expected - 1) < 0.03, f"bottom pressure {mean:.1f} Pa vs rho g h = {expected:.1f} Pa"
 
 
@@ -249,7 +248,7 @@ def _front_errors(surge_front, t_range):
     return np.concatenate(errors)
 
 
-LATE_FRONT_GUARD = {"mlparticle-sjtu": 0.15, "stabilised": 0.15, "consistent": 0.19}
+LATE_FRONT_GUARD = {"mlparticle-sjtu": 0.15, "stabilised": 0.15, "consistent": 0.21}
 
 
 def test_dambreak_front_regression_guard(surge_front):
@@ -261,7 +260,8 @@ def test_dambreak_front_regression_guard(surge_front):
     # 22 % / 15 % leave room for the two digitisations' own spread (up to 0.09 a).
     assert np.abs(err).max() < 0.22, f"relative front errors {np.round(err, 3)}"
     late = _front_errors(surge_front, (2.0, 3.0))
-    # consistent (2026-12-21): 19.4 % and 16.9 % late, one run
+    # consistent (2026-12-21, one run each): 19.6 % and 16.7 % late; 20.3 and 18.1 % with an earlier
+    # density term, 19.4 and 16.9 % with gamma = 0
     assert np.abs(late).max() < LATE_FRONT_GUARD[surge_front[0]], f"relative front errors {np.round(late, 3)}"
     assert np.all(err > -0.05), "the MPS front must not lag the experiment (it has no gate to open)"
 
@@ -289,7 +289,8 @@ def test_dambreak_interior_pressure_stays_loaded(request, surge_front):
     P <= 0 (negative values are clamped) has lost that load in the pressure solve.
     Measured 2026-12-15 at a/20 (this fixture, one run each): stabilised at most 0.595
     of the interior (five steps at t sqrt(2g/a) = 0.46-0.50 above 0.5, 367 steps in
-    all); mlparticle-sjtu in 98 of the 243 steps of 1 <= t sqrt(2g/a) < 2."""
+    all); mlparticle-sjtu in 98 of the 243 steps of 1 <= t sqrt(2g/a) < 2; consistent (2026-12-21)
+    at most 0.22 of the interior."""
     scheme, times, _, unloaded = surge_front
     finding(request, "dambreak_interior_pressure", scheme)
     lost = np.flatnonzero(unloaded >= 0.9)
@@ -331,7 +332,7 @@ def test_free_sloshing_starts_at_the_case_amplitude(free_sloshing):
 
 def test_free_sloshing_period_regression_guard(free_sloshing):
     scheme, period, closed, decay, _ = free_sloshing
-    # A regression guard for both schemes.  Measured on 2026-12-14: -13 %, decay 1.2 s
+    # A regression guard for every scheme.  Measured on 2026-12-14: -13 %, decay 1.2 s
     # (mlparticle-sjtu) and -1.0 %, decay 15 s (stabilised); 15 % and a decay longer
     # than one period guard against a scheme that stops oscillating altogether.
     assert abs(period / closed - 1) < 0.15, f"period {period:.4f} s vs closed form {closed:.4f} s"
