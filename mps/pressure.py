@@ -323,16 +323,27 @@ class SolveInfo:
     rebuilt: bool = False
 
 
-def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
-    """Preconditioned CG; returns (x, iterations, relative residual, scipy info)."""
+def _krylov(method, matrix, rhs, x0, preconditioner, tol, maxiter):
+    """SciPy's preconditioned ``method`` (cg, bicgstab); returns (x, iterations, relative
+    residual, scipy info)."""
     count = [0]
 
     def cb(_):
         count[0] += 1
 
-    x, info = spla.cg(matrix, rhs, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=preconditioner, callback=cb)
+    x, info = method(matrix, rhs, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=preconditioner, callback=cb)
     bnorm = np.linalg.norm(rhs) or 1.0
     return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
+
+
+def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
+    """Preconditioned CG (:func:`_krylov`)."""
+    return _krylov(spla.cg, matrix, rhs, x0, preconditioner, tol, maxiter)
+
+
+def _bicgstab(matrix, rhs, x0, preconditioner, tol, maxiter):
+    """Preconditioned BiCGSTAB (:func:`_krylov`)."""
+    return _krylov(spla.bicgstab, matrix, rhs, x0, preconditioner, tol, maxiter)
 
 
 def _row_blocks(indptr, chunk: int):
@@ -1042,18 +1053,6 @@ class AmgCg:
                 self.base_iterations, self.excess = it2, 0
         self.age += 1
         return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
-
-
-def _bicgstab(matrix, rhs, x0, preconditioner, tol, maxiter):
-    """Preconditioned BiCGSTAB; returns (x, iterations, relative residual, scipy info)."""
-    count = [0]
-
-    def cb(_):
-        count[0] += 1
-
-    x, info = spla.bicgstab(matrix, rhs, x0=x0, rtol=tol, atol=0.0, maxiter=maxiter, M=preconditioner, callback=cb)
-    bnorm = np.linalg.norm(rhs) or 1.0
-    return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
 
 
 class AmgBicgstab(AmgCg):
