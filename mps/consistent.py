@@ -228,6 +228,7 @@ class ConsistentEquation:
         matrix = (-(keep @ A @ keep) + sp.diags_array(known_diag)).tocsr()
         matrix.eliminate_zeros()
         matrix.sort_indices()
+        matrix = self.assembled(matrix)
         b = np.where(unknown, const - rhs[:nf], 0.0)
         t2 = time.perf_counter()
         s.timings["pressure_assembly"] += t2 - t1
@@ -244,6 +245,12 @@ class ConsistentEquation:
         s.timings["pressure_setup"] += info.setup_s
         stored = np.maximum(pressure, 0.0) if s.cfg.clamp_negative_pressure else pressure
         return pressure, stored, surface, info, len(idx), computed
+
+    @staticmethod
+    def assembled(matrix):
+        """Each step's matrix passes here (:func:`mps.step.last_pressure_matrix` keeps it
+        for the benchmark's SpMV)."""
+        return matrix
 
     def _pockets(self, small, unknown):
         """Unknown fluid particles in components (of the small-radius fluid graph) with no

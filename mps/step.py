@@ -40,6 +40,7 @@ def last_pressure_matrix():
     """Keep the last pressure matrix that solvers assemble while the block runs (for
     benchmarks and tests): yields a dict whose ``"matrix"`` is it."""
     global assemble_pattern
+    from .consistent import ConsistentEquation  # noqa: PLC0415
     kept = {}
     original = assemble_pattern
 
@@ -47,11 +48,18 @@ def last_pressure_matrix():
         kept["matrix"] = original(*args, **kwargs)
         return kept["matrix"]
 
+    def keep_consistent(matrix):
+        kept["matrix"] = matrix
+        return matrix
+
+    original_consistent = ConsistentEquation.__dict__["assembled"]
     assemble_pattern = keep
+    ConsistentEquation.assembled = staticmethod(keep_consistent)
     try:
         yield kept
     finally:
         assemble_pattern = original
+        ConsistentEquation.assembled = original_consistent
 
 
 @dataclass

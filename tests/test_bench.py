@@ -177,3 +177,12 @@ def test_bench_rounds_keep_each_resolutions_fastest(tmp_path):
         assert r["wall_per_step_s"] == min(r["wall_per_step_rounds_s"])
     assert len(result["mps_exponent_rounds"]) == 2
     assert "2 rounds, round-robin" in (tmp_path / "bench.md").read_text()
+
+
+def test_bench_mps_runs_the_consistent_scheme(tmp_path):
+    """Its own pressure equation hands the benchmark its matrix too (for the SpMV unit)."""
+    code = main(["bench", "mps", "hydrostatic", "--resolutions", "0.0125", "--steps", "3",
+                 "--set", "mps.scheme=consistent", "--out", str(tmp_path)])
+    assert code == 0
+    row = json.loads((tmp_path / "bench.json").read_text())["mps"][0]
+    assert row["step_cost_in_spmv"] > 0 and row["pressure_unknowns_max"] == row["particles"]["fluid"]
