@@ -65,9 +65,12 @@ SCHEMES = {
     # equation whose solution in a tank at rest is rho g (top - y) exactly, the corrected
     # gradient in its plain (P_j - P_i) form, which is exact for that line (Koshizuka's
     # P_min form adds a repulsion where the kernel is truncated, and the tank is no
-    # longer at rest), Lind's shifting, the number-density surface test, no density-error
-    # term.  Measured 2026-12-21 against the other settings (one run each, 5 mm still
-    # tank 1 s; free sloshing at 20 particles over the depth): see the README.
+    # longer at rest: 0.49 sqrt(g h)), Lind's shifting, the count surface test at 0.75
+    # (0.85 and 0.8 diverged in free sloshing), a small density term (0.003: 0.01 let
+    # the still tank reach 0.025 sqrt(g h)).  Measured 2026-12-21 at 20 particles over
+    # the depth (one run each): still tank 0.0117 sqrt(g h), bottom pressure -1.6 %,
+    # sloshing period -2.3 %; it diverges on spheric10-lateral-water at 10 mm (1.94 s),
+    # which stabilised completes.  README: "Why a still tank moves".
     "consistent": {
         "gradient": "naive",
         "gradient_correction": True,
