@@ -139,56 +139,58 @@ class ConsistentEquation:
 
     def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
         """The fluid rows of the first-order-consistent Laplacian over all particles (of
-        the standard model over the same pairs with ``first_moment = False``)."""
+        the standard model over the same pairs with ``first_moment = False``), assembled
+        from one list of entries.  Measured on the 1.5 mm dam break (10 steps, alternated
+        twice with the former assembly from sparse sums and products of the model's
+        parts, another benchmark on the other core) *(script)*: 131.5 and 128.7 against
+        168.5 and 157.3 ms of assembly a step, the pressures equal to 1.4e-10 of the
+        largest."""
         s = self.s
         nf, size, dim = s.n_fluid, s.size, s.dim
         keep = np.flatnonzero((pairs.w_lap > 0) & (pairs.i < nf) & defined_all[pairs.i] & defined_all[pairs.j])
         i, j, w = pairs.i[keep].astype(np.intp), pairs.j[keep].astype(np.intp), pairs.w_lap[keep]
         c = 2 * dim / (s.ref.lam * s.ref.n0_laplacian)
-        # W symmetric, fluid rows only (j may be fluid or rigid; i < j in the list, so a
-        # fluid j's row gets the pair too)
-        rows = np.concatenate([i, j])
-        cols = np.concatenate([j, i])
-        vals = np.concatenate([w, w])
-        fluid_row = rows < nf
-        rows, cols, vals = rows[fluid_row], cols[fluid_row], vals[fluid_row]
-        W = sp.csr_matrix((vals, (rows, cols)), shape=(nf, size))
-        lap = c * (W - sp.diags_array(np.asarray(W.sum(axis=1)).ravel(), shape=(nf, size)))
-        if not first_moment:
-            return lap.tocsr()
-        # first moments b_i = sum_j w_ij (r_j - r_i)
-        dx = ops.rows(s.position, cols) - ops.rows(s.position, rows)
-        b = np.column_stack([np.bincount(rows, vals * dx[:, a], minlength=nf) for a in range(dim)])
-        # the corrected gradient's operator, fluid rows: (G_a P)_i = D/n0 sum_j (P_j - P_i)
-        # (r_j - r_i)_a w_ij / r_ij^2 over the small radius.  Every rigid particle within it
-        # of a fluid particle is wet, hence defined: no pair needs leaving out
-        unit = small.dx * (small.w_small / small.r2 * (dim / s.ref.n0))[:, None]
-        g_rows = np.concatenate([small.i, small.j])
-        g_cols = np.concatenate([small.j, small.i])
-        fluid_g = g_rows < nf
-        g_rows, g_cols = g_rows[fluid_g], g_cols[fluid_g]
-        correction = ops.correction_matrix(small, s.ref.n0, size, nf)
-        # the consistency term r_ij . <grad P>_i summed with the weights: b_i . C_i G P
-        weight = np.einsum("na,nab->nb", b, correction)
-        term = None
-        for a in range(dim):
-            # (r_j - r_i) changes sign with the pair's order
-            values = np.concatenate([unit[:, a], -unit[:, a]])[fluid_g]
-            G = sp.csr_matrix((values, (g_rows, g_cols)), shape=(nf, size))
-            G = G - sp.diags_array(np.asarray(G.sum(axis=1)).ravel(), shape=(nf, size))
-            part = sp.diags_array(weight[:, a]) @ G
-            term = part if term is None else term + part
-        # a particle whose kernel is mostly one-sided (splash, thin sheets) can get a
-        # first-moment term that outweighs its own coefficient: its row would lose the
-        # sign of its diagonal (measured: the 2.5 mm free sloshing's hierarchy build
-        # failing on a negative diagonal) and the system its stability.  Such rows keep
-        # the standard model; on a still tank no row does (tests/test_mps_consistent.py)
-        standard_diag = lap.diagonal()
-        consistent_diag = standard_diag - c * term.diagonal()
-        self.kept_standard = ~(consistent_diag <= MIN_DIAGONAL_SHARE * standard_diag)
-        if self.kept_standard.any():
-            term = sp.diags_array((~self.kept_standard).astype(float)) @ term
-        return (lap - c * term).tocsr()
+        # the standard model's off-diagonal entries in the fluid rows (the list's pairs have
+        # i < j and i fluid; a fluid j's row gets the pair too) and its diagonal
+        fluid_j = j < nf
+        rows = [i, j[fluid_j]]
+        cols = [j, i[fluid_j]]
+        vals = [c * w, c * w[fluid_j]]
+        diag = -(np.bincount(i, vals[0], minlength=nf) + np.bincount(j[fluid_j], vals[1], minlength=nf))
+        self.kept_standard = np.zeros(nf, dtype=bool)
+        if first_moment:
+            # first moments b_i = sum_j w_ij (r_j - r_i)
+            wdx = (ops.rows(s.position, j) - ops.rows(s.position, i)) * w[:, None]
+            b = np.column_stack([np.bincount(i, wdx[:, a], minlength=nf)
+                                 - np.bincount(j[fluid_j], wdx[fluid_j, a], minlength=nf) for a in range(dim)])
+            del wdx
+            # the consistency term r_ij . <grad P>_i summed with the weights, b_i . C_i G_i P,
+            # with the corrected gradient (G P)_i = D/n0 sum_j (P_j - P_i) (r_j - r_i) w_ij /
+            # r_ij^2 over the small radius (every rigid particle within it of a fluid particle
+            # is wet, hence defined).  Per pair: b_i . C_i (r_j - r_i) D/n0 w / r^2 in row i,
+            # the same with the roles swapped (and r_i - r_j) in a fluid j's row
+            weight = np.einsum("na,nab->nb", b, ops.correction_matrix(small, s.ref.n0, size, nf))
+            unit = small.dx * (small.w_small / small.r2 * (dim / s.ref.n0))[:, None]
+            si, sj = small.i, small.j
+            fl = sj < nf
+            t_i = ops.rowdot(ops.rows(weight, si), unit)
+            t_j = -ops.rowdot(ops.rows(weight, sj[fl]), unit[fl])
+            t_diag = -(np.bincount(si, t_i, minlength=nf) + np.bincount(sj[fl], t_j, minlength=nf))
+            # a particle whose kernel is mostly one-sided (splash, thin sheets) can get a
+            # first-moment term that outweighs its own coefficient: its row would lose the
+            # sign of its diagonal (measured: the 2.5 mm free sloshing's hierarchy build
+            # failing on a negative diagonal) and the system its stability.  Such rows keep
+            # the standard model; on a still tank no unknown row does (tests)
+            self.kept_standard = ~(diag - c * t_diag <= MIN_DIAGONAL_SHARE * diag)
+            use = ~self.kept_standard
+            rows += [si, sj[fl]]
+            cols += [sj, si[fl]]
+            vals += [-c * t_i * use[si], -c * t_j * use[sj[fl]]]
+            diag = diag - c * t_diag * use
+        rows.append(np.arange(nf))
+        cols.append(np.arange(nf))
+        vals.append(diag)
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nf, size))
 
     def __call__(self, pairs, small, dt):
         s = self.s
@@ -209,8 +211,8 @@ class ConsistentEquation:
         defined_all = np.concatenate([np.ones(nf, dtype=bool), defined])
         lap = self._laplacian_rows(pairs, small, defined_all)
         # P = [I; E] P_f + [0; e]
-        A = (lap[:, :nf] + lap[:, nf:] @ E).tocsr()
-        const = lap[:, nf:] @ e
+        A = (lap @ sp.vstack([sp.identity(nf, format="csr"), E], format="csr")).tocsr()
+        const = lap @ np.concatenate([np.zeros(nf), e])
         unknown = ~surface[:nf]
         pockets = self._pockets(small, unknown)
         if pockets.any():
@@ -223,9 +225,11 @@ class ConsistentEquation:
         # one size for every step (all fluid rows; a known particle's row is the identity,
         # scaled like the others, with its column dropped), so that amg-bicgstab can
         # reuse its hierarchy; negated, so that the diagonal is positive as amg-cg's
-        keep = sp.diags_array(unknown.astype(float))
         known_diag = np.where(unknown, 0.0, np.median(np.abs(A.diagonal()[unknown])) if unknown.any() else 1.0)
-        matrix = (-(keep @ A @ keep) + sp.diags_array(known_diag)).tocsr()
+        entry_rows = np.repeat(np.arange(nf), np.diff(A.indptr))
+        A.data *= np.where(unknown[A.indices] & unknown[entry_rows], -1.0, 0.0)
+        del entry_rows
+        matrix = (A + sp.diags_array(known_diag)).tocsr()
         matrix.eliminate_zeros()
         matrix.sort_indices()
         matrix = self.assembled(matrix)
