@@ -68,8 +68,8 @@ SCHEMES = {
     # longer at rest: 0.49 sqrt(g h)), Lind's shifting, the count surface test at 0.75
     # (0.85 and 0.8 diverged in free sloshing), a small density term (0.003: 0.01 let
     # the still tank reach 0.025 sqrt(g h)).  Measured 2026-12-21 at 20 particles over
-    # the depth (one run each): still tank 0.0117 sqrt(g h), bottom pressure -1.6 %,
-    # sloshing period -2.3 %; it diverges on spheric10-lateral-water at 10 mm (1.94 s),
+    # the depth (one run each): still tank 0.0121 sqrt(g h), bottom pressure -1.6 %,
+    # sloshing period -1.7 % (0.0117 and -2.3 % in a run that differed by round-off); it diverges on spheric10-lateral-water at 10 mm (1.94 s),
     # which stabilised completes.  README: "Why a still tank moves".
     "consistent": {
         "gradient": "naive",
