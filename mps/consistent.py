@@ -238,17 +238,14 @@ class ConsistentEquation:
         s.timings["pressure_assembly"] += t2 - t1
         x, info = solve(s.linear_solver, matrix, b, np.where(unknown, s.pressure[:nf], 0.0), s.cfg.solver_tolerance,
                         s.cfg.solver_max_iterations, s.t, s.step_count)
-        idx = np.flatnonzero(unknown)
-        x = x[idx]
-        fluid = np.zeros(nf)
-        fluid[idx] = x
+        fluid = np.where(unknown, x, 0.0)
         if s.cfg.clamp_negative_pressure:
             np.maximum(fluid, 0.0, out=fluid)
         pressure = np.concatenate([fluid, E @ fluid + e])
         s.timings["pressure_solve"] += time.perf_counter() - t2
         s.timings["pressure_setup"] += info.setup_s
         stored = np.maximum(pressure, 0.0) if s.cfg.clamp_negative_pressure else pressure
-        return pressure, stored, surface, info, len(idx), computed
+        return pressure, stored, surface, info, int(unknown.sum()), computed
 
     @staticmethod
     def assembled(matrix):

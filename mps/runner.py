@@ -147,7 +147,7 @@ class MpsRun:
             "case": self.case.to_dict(), "case_fingerprint": case_fingerprint(self.case),
             "variants": {k: getattr(self.case.mps, k) for k in
                          ("scheme", "weight", "gradient", "free_surface", "ppe_source", "wall_pressure",
-                          "gradient_correction", "shifting", "shifting_coefficient", "collision",
+                          "pressure_equation", "gradient_correction", "shifting", "shifting_coefficient", "collision",
                           "clamp_negative_pressure", "compressibility", "gamma")},
             "resolution": {"spacing": s.l0, "particles": counts},
             "geometry_snapped": s.layout.snapped,
@@ -159,9 +159,11 @@ class MpsRun:
                        "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
                                           f"{self.case.mps.preconditioner_reuse} steps")
-                       if self.case.mps.pressure_solver == "amg-cg" else None,
+                       if self.case.mps.pressure_solver in ("amg-cg", "amg-bicgstab") else None,
                        "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
                        "pocket_particles_set_to_zero": s.pocket_particles,
+                       # first-order-consistent only: unknown rows that kept the standard model
+                       "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),
                        "wall_reflections": s.wall_reflections,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
             "steps": s.step_count, "simulated_time_s": s.t,

@@ -32,6 +32,11 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
         np.testing.assert_array_equal(a.probes[name], b.probes[name])
     for name in a.gauges:
         np.testing.assert_array_equal(a.gauges[name], b.gauges[name])
+    manifest = json.loads((tmp_path / "full" / "run.json").read_text())
+    assert manifest["variants"]["pressure_equation"] == case.mps.pressure_equation
+    # the consistent equation counts the unknown rows that kept the standard model
+    kept = manifest["solver"]["rows_kept_standard"]
+    assert (kept is None) == (case.mps.pressure_equation == "koshizuka-1996") and (kept is None or kept >= 0)
     frames = json.loads((tmp_path / "cut" / "run.json").read_text())["outputs"]
     assert (tmp_path / "cut" / frames["frames"]).exists()
 
