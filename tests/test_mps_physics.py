@@ -1,4 +1,4 @@
-"""Physics checks every particle code must pass (cases.md D), for both MPS schemes.
+"""Physics checks every particle code must pass (cases.md D), for each shipped MPS scheme.
 
 ``mlparticle-sjtu`` is the thesis's scheme (the case-file defaults), ``stabilised``
 and ``consistent`` the suite's (``mps.variants.SCHEMES``).  Each tolerance is stated and justified
