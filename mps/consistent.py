@@ -93,13 +93,13 @@ class ConsistentEquation:
         self.kept_standard = np.zeros(0, dtype=bool)
         self.standard_rows = 0   # rows that kept the standard model, summed over the run
 
-    def _rigid_map(self, small, t):
-        """``P_rigid = E P_fluid + e`` and which rigid particles have a pressure."""
+    def _rigid_map(self, small, k, t):
+        """``P_rigid = E P_fluid + e`` and which rigid particles have a pressure; ``k``:
+        the small-radius pairs (fluid i, rigid j)."""
         s = self.s
         nf, size = s.n_fluid, s.size
         walls = s.walls
         g_eff = walls._effective_gravity(t)
-        k = np.flatnonzero((small.i < nf) & (small.j >= nf))
         fi, rj, w = small.i[k], small.j[k] - nf, small.w_small[k]
         # r_r - r_f = dx for the pair (fluid i, rigid j)
         head = s.rho * ops.rowdot(ops.rows(g_eff, rj), ops.rows(small.dx, k))
@@ -123,7 +123,7 @@ class ConsistentEquation:
         e[~defined] = 0.0
         return E, e, defined, g_eff
 
-    def _relative_density(self, small, n_star, g_eff, dt):
+    def _relative_density(self, small, k, n_star, g_eff, dt):
         """``n*`` of the fluid with each rigid particle moved by ``dt^2 (g - a_w)``, the
         prediction's displacement of fluid at rest on it (as its velocity in the
         divergence): the density term then reads the fluid's compression against the
@@ -132,7 +132,6 @@ class ConsistentEquation:
         line by 0.24 % of rho g h)."""
         s = self.s
         nf = s.n_fluid
-        k = np.flatnonzero((small.i < nf) & (small.j >= nf))
         moved = ops.rows(small.dx, k) + dt**2 * ops.rows(g_eff, small.j[k] - nf)
         w = s.weight(np.sqrt(ops.rowdot(moved, moved)), s.re_s)
         return n_star + np.bincount(small.i[k], w - small.w_small[k], minlength=s.size)
@@ -198,13 +197,15 @@ class ConsistentEquation:
         t_new = s.t + dt
         t0 = time.perf_counter()
         n_star, computed, surface = s._detect(small)
-        E, e, defined, g_eff = self._rigid_map(small, t_new)
+        # the small-radius pairs of a fluid and a rigid particle (the list's i < j: i fluid)
+        wet_pairs = np.flatnonzero((small.i < nf) & (small.j >= nf))
+        E, e, defined, g_eff = self._rigid_map(small, wet_pairs, t_new)
         div = None
         if s.need_div:
             velocity = s.velocity.copy()
             velocity[nf:] += dt * g_eff
             div = ops.divergence(small, velocity, s.ref.n0, size)
-        rhs = s.source(np.maximum(self._relative_density(small, n_star, g_eff, dt), s.ref.n0), div, s.rho, dt,
+        rhs = s.source(np.maximum(self._relative_density(small, wet_pairs, n_star, g_eff, dt), s.ref.n0), div, s.rho, dt,
                        s.ref.n0, s.cfg.gamma)
         t1 = time.perf_counter()
         s.timings["operators"] += t1 - t0
