@@ -93,36 +93,6 @@ class ConsistentEquation:
         self.kept_standard = np.zeros(0, dtype=bool)
         self.standard_rows = 0   # rows that kept the standard model, summed over the run
 
-    def _rigid_map(self, small, k, t):
-        """``P_rigid = E P_fluid + e`` and which rigid particles have a pressure; ``k``:
-        the small-radius pairs (fluid i, rigid j)."""
-        s = self.s
-        nf, size = s.n_fluid, s.size
-        walls = s.walls
-        g_eff = walls._effective_gravity(t)
-        fi, rj, w = small.i[k], small.j[k] - nf, small.w_small[k]
-        # r_r - r_f = dx for the pair (fluid i, rigid j)
-        head = s.rho * ops.rowdot(ops.rows(g_eff, rj), ops.rows(small.dx, k))
-        den = np.bincount(rj, w, minlength=size - nf)
-        wet = den > 0
-        safe = np.where(wet, den, 1.0)
-        E = sp.csr_matrix((w / safe[rj], (rj, fi)), shape=(size - nf, nf))
-        e = np.bincount(rj, w * head, minlength=size - nf) / safe
-        parent = walls.parent - nf
-        borrow = np.flatnonzero(~wet & wet[parent])
-        if len(borrow):
-            R = s.motion.rotation(t)
-            offset = walls.offset_tank[borrow] @ R.T
-            e[borrow] = e[parent[borrow]] + s.rho * ops.rowdot(g_eff[borrow], offset)
-            pick = np.arange(size - nf)
-            pick[borrow] = parent[borrow]
-            E = E[pick]
-        # the rows of the others are empty (no fluid neighbour, their own row picked)
-        defined = wet.copy()
-        defined[borrow] = True
-        e[~defined] = 0.0
-        return E, e, defined, g_eff
-
     def _relative_density(self, small, k, n_star, g_eff, dt):
         """``n*`` of the fluid with each rigid particle moved by ``dt^2 (g - a_w)``, the
         prediction's displacement of fluid at rest on it (as its velocity in the
@@ -199,7 +169,7 @@ class ConsistentEquation:
         n_star, computed, surface = s._detect(small)
         # the small-radius pairs of a fluid and a rigid particle (the list's i < j: i fluid)
         wet_pairs = np.flatnonzero((small.i < nf) & (small.j >= nf))
-        E, e, defined, g_eff = self._rigid_map(small, wet_pairs, t_new)
+        E, e, defined, g_eff = s.walls.extrapolation(small, wet_pairs, t_new)
         div = None
         if s.need_div:
             velocity = s.velocity.copy()

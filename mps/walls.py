@@ -17,6 +17,7 @@ after the solve.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import operators as ops
 from .neighbours import pair_lists, rigid_pairs
@@ -141,25 +142,45 @@ class ExtrapolatedWalls(_Walls):
         acc = (v_plus - v_minus) / (t + h - max(t - h, 0.0))
         return s.gravity - acc
 
-    def rigid_pressure(self, pairs, pressure, t):
+    def extrapolation(self, pairs, k, t):
+        """The rigid pressures as an affine map of the fluid's, ``P_rigid = E P_fluid + e``
+        (``E``: CSR, rigid rows and fluid columns), from the small-radius ``pairs`` ``k``
+        of a fluid i and a rigid j at time ``t``; also which rigid particles have a
+        pressure (fluid neighbours, or a parent wall particle with them: continued
+        hydrostatically) and ``g - a`` at every rigid particle.  The others (dry) get 0.
+        :meth:`rigid_pressure` applies it after the solve; the first-order-consistent
+        equation (:mod:`mps.consistent`) puts it inside its matrix."""
         s = self.s
-        nf = s.n_fluid
+        nf, size = s.n_fluid, s.size
         g_eff = self._effective_gravity(t)
-        near = np.flatnonzero((pairs.j >= nf) & (pairs.w_small > 0))
-        i, j, w = pairs.i[near], pairs.j[near], pairs.w_small[near]
+        fi, rj, w = pairs.i[k], pairs.j[k] - nf, pairs.w_small[k]
         # r_w - r_f = dx for the pair (fluid i, rigid j): dx = r_j - r_i (mps.neighbours.Pairs)
-        head = ops.rowdot(ops.rows(g_eff, j - nf), ops.rows(pairs.dx, near))
-        num = np.bincount(j - nf, w * (pressure[i] + s.rho * head), minlength=s.size - nf)
-        den = np.bincount(j - nf, w, minlength=s.size - nf)
-        rigid = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
-        # particles without fluid neighbours: nearest wall particle, continued hydrostatically
-        missing = np.isnan(rigid)
-        if missing.any():
+        head = s.rho * ops.rowdot(ops.rows(g_eff, rj), ops.rows(pairs.dx, k))
+        den = np.bincount(rj, w, minlength=size - nf)
+        wet = den > 0
+        safe = np.where(wet, den, 1.0)
+        E = sp.csr_matrix((w / safe[rj], (rj, fi)), shape=(size - nf, nf))
+        e = np.bincount(rj, w * head, minlength=size - nf) / safe
+        parent = self.parent - nf
+        borrow = np.flatnonzero(~wet & wet[parent])
+        if len(borrow):
             R = s.motion.rotation(t)
-            parent_value = rigid[self.parent[missing] - nf]
-            head = np.einsum("md,md->m", g_eff[missing], self.offset_tank[missing] @ R.T)
-            rigid[missing] = np.where(np.isnan(parent_value), 0.0, parent_value + s.rho * head)
-        pressure[nf:] = rigid
+            offset = self.offset_tank[borrow] @ R.T
+            e[borrow] = e[parent[borrow]] + s.rho * ops.rowdot(g_eff[borrow], offset)
+            pick = np.arange(size - nf)
+            pick[borrow] = parent[borrow]
+            E = E[pick]
+        # the rows of the others are empty (no fluid neighbour, their own row picked)
+        defined = wet.copy()
+        defined[borrow] = True
+        e[~defined] = 0.0
+        return E, e, defined, g_eff
+
+    def rigid_pressure(self, pairs, pressure, t):
+        nf = self.s.n_fluid
+        k = np.flatnonzero((pairs.i < nf) & (pairs.j >= nf))
+        E, e, _, _ = self.extrapolation(pairs, k, t)
+        pressure[nf:] = E @ pressure[:nf] + e
 
 
 WALL_PRESSURE = {
