@@ -203,7 +203,6 @@ class ConsistentEquation:
         matrix = (A + sp.diags_array(known_diag)).tocsr()
         matrix.eliminate_zeros()
         matrix.sort_indices()
-        matrix = self.assembled(matrix)
         b = np.where(unknown, const - rhs[:nf], 0.0)
         t2 = time.perf_counter()
         s.timings["pressure_assembly"] += t2 - t1
@@ -217,12 +216,6 @@ class ConsistentEquation:
         s.timings["pressure_setup"] += info.setup_s
         stored = np.maximum(pressure, 0.0) if s.cfg.clamp_negative_pressure else pressure
         return pressure, stored, surface, info, int(unknown.sum()), computed
-
-    @staticmethod
-    def assembled(matrix):
-        """Each step's matrix passes here (:func:`mps.step.last_pressure_matrix` keeps it
-        for the benchmark's SpMV)."""
-        return matrix
 
     def _pockets(self, small, unknown):
         """Unknown fluid particles in components (of the small-radius fluid graph) with no

@@ -1121,8 +1121,14 @@ PRESSURE_SOLVERS = {
 }
 
 
+# callables that every solved matrix is handed to (mps.step.last_pressure_matrix)
+MATRIX_OBSERVERS: list = []
+
+
 def solve(solver, matrix, rhs, x0, tol, maxiter, time_now, step):
     """Solve ``A x = rhs``; a solve that does not converge is fatal (NumericalFailure)."""
+    for observe in MATRIX_OBSERVERS:
+        observe(matrix)
     x, info, flag = solver(matrix, rhs, x0, tol, maxiter)
     if not np.all(np.isfinite(x)) or (flag != 0 and info.residual > 1e3 * tol):
         raise NumericalFailure(f"pressure solve ({solver.name}) did not converge: {info.iterations} iterations, "

@@ -30,36 +30,26 @@ from .lattice import reference_values
 from .heap import retain_freed_memory
 from .neighbours import NeighbourList, Pairs, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
-from .pressure import NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
+from .pressure import MATRIX_OBSERVERS, NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
 from .variants import REGISTRIES
 
 
 @contextmanager
 def last_pressure_matrix():
-    """Keep the last pressure matrix that solvers assemble while the block runs (for
-    benchmarks and tests): yields a dict whose ``"matrix"`` is it."""
-    global assemble_pattern
-    from .consistent import ConsistentEquation  # noqa: PLC0415
+    """Keep the last pressure matrix that solvers solve while the block runs (for
+    benchmarks and tests), whichever pressure equation assembled it: yields a dict
+    whose ``"matrix"`` is it."""
     kept = {}
-    original = assemble_pattern
 
-    def keep(*args, **kwargs):
-        kept["matrix"] = original(*args, **kwargs)
-        return kept["matrix"]
-
-    def keep_consistent(matrix):
+    def keep(matrix):
         kept["matrix"] = matrix
-        return matrix
 
-    original_consistent = ConsistentEquation.__dict__["assembled"]
-    assemble_pattern = keep
-    ConsistentEquation.assembled = staticmethod(keep_consistent)
+    MATRIX_OBSERVERS.append(keep)
     try:
         yield kept
     finally:
-        assemble_pattern = original
-        ConsistentEquation.assembled = original_consistent
+        MATRIX_OBSERVERS.remove(keep)
 
 
 @dataclass
