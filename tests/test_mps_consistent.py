@@ -102,3 +102,25 @@ def test_no_row_falls_back_on_the_still_tank():
     the still tank's rows alone: its exactness above is the consistent model's."""
     case, solver = _first_step("consistent")
     assert solver.pressure_equation.kept_standard.sum() == 0
+
+
+def test_survives_the_first_lateral_impact_run_up():
+    """spheric10-lateral-water at 10 mm through the run-up on the right wall at 1.7-1.8 s.
+
+    With fluid collisions at 0.5 l0 (the other schemes') the scheme diverged here
+    (2026-12-22: step 1966, t = 1.757 s, a particle at 71 m/s): an interior particle
+    fell onto a neighbour the surface test called free surface, P = 0, and the plain
+    gradient drew it on; at the scheme's 0.7 l0 the pair is stopped.  Two seconds
+    of the roll must run without a numerical failure, and no particle faster than
+    free fall from the tank's height plus the walls' speed (3.4 m/s): measured 2.30
+    m/s at 2.0 s, against 20 m/s and more in the diverging run before it failed."""
+    case = load_case("spheric10-lateral-water", ["mps.scheme=consistent", "mps.spacing=0.01", "run.duration=2.0"])
+    assert case.mps.collision_distance == 0.7
+    solver = MpsSolver(case)
+    fastest, wall = 0.0, 0.0
+    while solver.t < 2.0:
+        solver.step()
+        fastest = max(fastest, float(np.linalg.norm(solver.velocity[:solver.n_fluid], axis=1).max()))
+        wall = max(wall, solver.wall_speed)
+    bound = math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall
+    assert fastest < bound, f"fastest particle {fastest:.2f} m/s in 2 s, above {bound:.2f} m/s"
