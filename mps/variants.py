@@ -75,8 +75,8 @@ SCHEMES = {
     # particle falling onto a neighbour the surface test called free surface (P = 0),
     # which the plain gradient pulls it towards; with 0.7 it completes the 7.6 s at 8,
     # 10 and 11.5 mm (2026-12-22, one run each; 0.8 completes too but moves the
-    # dam-break front), and the still tank, dam break and sloshing checks are
-    # bit-identical (no pair comes that near).  README: "Why a still tank moves".
+    # dam-break front), and the still tank, dam break and sloshing checks read the
+    # same to every printed digit (no pair comes that near).  README: "Why a still tank moves".
     "consistent": {
         "gradient": "naive",
         "gradient_correction": True,
