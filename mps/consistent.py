@@ -44,9 +44,20 @@ This equation changes four things, each to make the hydrostatic line its solutio
    divergence measures the fluid's motion relative to the wall (the part of the
    projection's Neumann condition ``rho/dt (u* - u_w).n`` that the extrapolation in 1
    does not already hold: ``rho (g - a_w).n``) and is zero in a tank at rest.
-4. **The density-error term acts on compression only**, ``n* > n0``: below ``n0`` it
-   would read the kernel's deficit in the rows under the free surface as an expansion
-   and pull them down.  Its ``n*`` counts the rigid particles moved by
+4. **The density-error term acts on compression only where the free surface may cut
+   the kernel**, ``n* > n0`` for a particle that is, or has within the small radius, a
+   free-surface particle: below ``n0`` it would read the kernel's deficit in the rows
+   under the free surface as an expansion and pull them down.  Elsewhere the kernel is
+   whole and it acts both ways, with the coefficient ``gamma + max(0, |n*/n0 - 1| -
+   EXPANSION_BAND)`` (at most ``MAX_GAMMA``): in the spirit of Khayyer & Gotoh's (2011)
+   error-compensating source, whose coefficients grow with the error (not their
+   formula); the dead band leaves the small errors of a tank at rest to ``gamma``.
+   With compression only, nothing answered an expansion, and on spheric10-lateral-water
+   at 10 mm the mean ``n*/n0`` of these particles fell to 0.86 by 2.2 s and 0.83 by
+   4 s (``stabilised``: 0.997, 0.984); with this term 0.963 and 0.941, and the still
+   tank 0.0132 against 0.0121 ``sqrt(g h)`` (a band of 0.02: 0.977 and 0.962, still
+   tank 0.0161; no band: 0.985 and 0.970, still tank 0.031, above the test's 0.02;
+   2026-12-22, one run each).  Its ``n*`` counts the rigid particles moved by
    ``dt^2 (g - a_w)``, as 3 moves their velocity.
 
 The rigid particles' pressures enter the gradient as extrapolated (negative on a wall
@@ -68,6 +79,10 @@ from .pressure import solve
 # a consistent row keeps at least this share of the standard model's diagonal, or it
 # falls back to the standard row (see ConsistentEquation._laplacian_rows)
 MIN_DIAGONAL_SHARE = 0.5
+# the density-error term's dead band and largest coefficient where the kernel is whole
+# (module, item 4)
+EXPANSION_BAND = 0.05
+MAX_GAMMA = 0.5
 
 
 class StandardEquation:
@@ -105,6 +120,20 @@ class ConsistentEquation:
         moved = ops.rows(small.dx, k) + dt**2 * ops.rows(g_eff, small.j[k] - nf)
         w = s.weight(np.sqrt(ops.rowdot(moved, moved)), s.re_s)
         return n_star + np.bincount(small.i[k], w - small.w_small[k], minlength=s.size)
+
+    def _density_term(self, relative, surface, small):
+        """The number density and the coefficient (per particle) of the density-error
+        term (module, item 4): compression only, at ``gamma``, where a free-surface
+        particle is within the small radius (or the particle is one); both ways
+        elsewhere, at ``gamma + max(0, |n*/n0 - 1| - EXPANSION_BAND)``."""
+        s = self.s
+        near = surface.copy()
+        near[small.i[surface[small.j]]] = True
+        near[small.j[surface[small.i]]] = True
+        error = np.abs(relative / s.ref.n0 - 1)
+        gamma = np.where(near, s.cfg.gamma,
+                         np.minimum(s.cfg.gamma + np.maximum(error - EXPANSION_BAND, 0.0), MAX_GAMMA))
+        return np.where(near, np.maximum(relative, s.ref.n0), relative), gamma
 
     def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
         """The fluid rows of the first-order-consistent Laplacian over all particles (of
@@ -175,8 +204,8 @@ class ConsistentEquation:
             velocity = s.velocity.copy()
             velocity[nf:] += dt * g_eff
             div = ops.divergence(small, velocity, s.ref.n0, size)
-        rhs = s.source(np.maximum(self._relative_density(small, wet_pairs, n_star, g_eff, dt), s.ref.n0), div, s.rho, dt,
-                       s.ref.n0, s.cfg.gamma)
+        relative, gamma = self._density_term(self._relative_density(small, wet_pairs, n_star, g_eff, dt), surface, small)
+        rhs = s.source(relative, div, s.rho, dt, s.ref.n0, gamma)
         t1 = time.perf_counter()
         s.timings["operators"] += t1 - t0
         defined_all = np.concatenate([np.ones(nf, dtype=bool), defined])

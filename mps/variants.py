@@ -67,15 +67,18 @@ SCHEMES = {
     # P_min form adds a repulsion where the kernel is truncated, and the tank is no
     # longer at rest: 0.49 sqrt(g h)), Lind's shifting, the count surface test at 0.75
     # (0.85 and 0.8 diverged in free sloshing), a small density term (0.003: 0.01 let
-    # the still tank reach 0.025 sqrt(g h)).  Measured 2026-12-21 at 20 particles over
-    # the depth (one run each): still tank 0.0121 sqrt(g h), bottom pressure -1.6 %,
-    # sloshing period -1.7 % (0.0117 and -2.3 % in a run that differed by round-off).
+    # the still tank reach 0.025 sqrt(g h)).  Measured 2026-12-22 at 20 particles over
+    # the depth (one run each), the density term acting both ways where the kernel is
+    # whole (mps.consistent, item 4): still tank 0.0132 sqrt(g h), bottom pressure
+    # -2.74 %, sloshing period -1.5 % (2026-12-21, compression only: 0.0121, -1.6 %,
+    # -1.7 %).
     # Fluid pairs collide at 0.7 l0 (Koshizuka's model; the others' 0.5): with 0.5 the
     # scheme diverged on spheric10-lateral-water at 10 mm at 1.76 s, an interior
     # particle falling onto a neighbour the surface test called free surface (P = 0),
     # which the plain gradient pulls it towards; with 0.7 it completes the 7.6 s at 8,
     # 10 and 11.5 mm (2026-12-22, one run each; 0.8 completes too but moves the
-    # dam-break front), and the still tank, dam break and sloshing checks read the
+    # dam-break front), and the still tank, dam break and sloshing checks (density term
+    # on compression only, as it then was) read the
     # same to every printed digit (no pair comes that near).  README: "Why a still tank moves".
     "consistent": {
         "gradient": "naive",

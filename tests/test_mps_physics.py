@@ -84,8 +84,9 @@ FINDINGS = {
     "gradient correction, koshizuka-1998's gradient, the count surface test, Courant 0.2, gamma 0.05 or 0.2, the "
     "koshizuka-1996 weight leave 16-44 % of those steps so; no collision or the koshizuka-1996 source diverge.  The "
     "unregularised particle distribution is the cause; the stabilised scheme, which shifts, has no such step",
-    ("dambreak_front_whole_range", "consistent"): "the front leads Martin & Moyce by up to 19.6 % (2026-12-21, one "
-    "run), 16.7 % for 2 <= t sqrt(2g/a) < 3; like the other schemes and interFoam (see stabilised's finding)",
+    ("dambreak_front_whole_range", "consistent"): "the front leads Martin & Moyce by up to 19.6 % (2026-12-22, one "
+    "run; 19.6 % on 2026-12-21), 17.3 % for 2 <= t sqrt(2g/a) < 3; like the other schemes and interFoam (see "
+    "stabilised's finding)",
     ("free_sloshing_period", "mlparticle-sjtu"): "the first-mode period is 13 % short of the linear period (0.756 against 0.868 s, "
     "2026-12-15; 0.753 before) and the wave decays in 1.3 s.  Measured 2026-12-15 (one run each): the error does not "
     "fall with the spacing (-12.6 % at 5 mm, 40 particles over the depth), nor with the step (Courant 0.05: -14.8 %) "
@@ -129,8 +130,10 @@ def test_hydrostatic_bottom_pressure(request, hydrostatic):
     # exact hydrostatic line with P = 0 at the surface row's centres, as this probe reads it
     # here, is -3.09 % (the consistent scheme's first step, which is that line to
     # round-off, tests/test_mps_consistent.py): a scheme meets the 3 % at 20 particles over
-    # the depth only by reading above the line (consistent -1.6 %, from the slight
-    # compression its density term answers; -2.95 % without that term)
+    # the depth only by reading above the line (consistent -2.74 % on 2026-12-22, when its
+    # density term came to act both ways where the kernel is whole; -1.6 % with that term
+    # on compression only, -2.95 % without it: a margin of 0.26 % of rho g h, about the
+    # averaged noise, so this check is near its edge for that scheme)
     assert abs(mean / expected - 1) < 0.03, f"bottom pressure {mean:.1f} Pa vs rho g h = {expected:.1f} Pa"
 
 
@@ -260,8 +263,9 @@ def test_dambreak_front_regression_guard(surge_front):
     # 22 % / 15 % leave room for the two digitisations' own spread (up to 0.09 a).
     assert np.abs(err).max() < 0.22, f"relative front errors {np.round(err, 3)}"
     late = _front_errors(surge_front, (2.0, 3.0))
-    # consistent (2026-12-21, one run each): 19.6 % and 16.7 % late; 20.3 and 18.1 % with an earlier
-    # density term, 19.4 and 16.9 % with gamma = 0
+    # consistent (one run each): 19.6 % and 17.3 % late (2026-12-22); 19.6 and 16.7 % with its
+    # density term on compression only (2026-12-21), 20.3 and 18.1 % with an earlier density
+    # term, 19.4 and 16.9 % with gamma = 0
     assert np.abs(late).max() < LATE_FRONT_GUARD[surge_front[0]], f"relative front errors {np.round(late, 3)}"
     assert np.all(err > -0.05), "the MPS front must not lag the experiment (it has no gate to open)"
 
@@ -289,8 +293,8 @@ def test_dambreak_interior_pressure_stays_loaded(request, surge_front):
     P <= 0 (negative values are clamped) has lost that load in the pressure solve.
     Measured 2026-12-15 at a/20 (this fixture, one run each): stabilised at most 0.595
     of the interior (five steps at t sqrt(2g/a) = 0.46-0.50 above 0.5, 367 steps in
-    all); mlparticle-sjtu in 98 of the 243 steps of 1 <= t sqrt(2g/a) < 2; consistent (2026-12-21)
-    at most 0.22 of the interior."""
+    all); mlparticle-sjtu in 98 of the 243 steps of 1 <= t sqrt(2g/a) < 2; consistent (2026-12-22)
+    at most 0.37 of the interior (0.22 with its density term on compression only)."""
     scheme, times, _, unloaded = surge_front
     finding(request, "dambreak_interior_pressure", scheme)
     lost = np.flatnonzero(unloaded >= 0.9)
