@@ -121,15 +121,13 @@ class ConsistentEquation:
         w = s.weight(np.sqrt(ops.rowdot(moved, moved)), s.re_s)
         return n_star + np.bincount(small.i[k], w - small.w_small[k], minlength=s.size)
 
-    def _density_term(self, relative, surface, small):
+    def _density_term(self, relative):
         """The number density and the coefficient (per particle) of the density-error
         term (module, item 4): compression only, at ``gamma``, where a free-surface
         particle is within the small radius (or the particle is one); both ways
         elsewhere, at ``gamma + max(0, |n*/n0 - 1| - EXPANSION_BAND)``."""
         s = self.s
-        near = surface.copy()
-        near[small.i[surface[small.j]]] = True
-        near[small.j[surface[small.i]]] = True
+        near = s.near_surface   # _detect's, for this surface
         error = np.abs(relative / s.ref.n0 - 1)
         gamma = np.where(near, s.cfg.gamma,
                          np.minimum(s.cfg.gamma + np.maximum(error - EXPANSION_BAND, 0.0), MAX_GAMMA))
@@ -204,7 +202,7 @@ class ConsistentEquation:
             velocity = s.velocity.copy()
             velocity[nf:] += dt * g_eff
             div = ops.divergence(small, velocity, s.ref.n0, size)
-        relative, gamma = self._density_term(self._relative_density(small, wet_pairs, n_star, g_eff, dt), surface, small)
+        relative, gamma = self._density_term(self._relative_density(small, wet_pairs, n_star, g_eff, dt))
         rhs = s.source(relative, div, s.rho, dt, s.ref.n0, gamma)
         t1 = time.perf_counter()
         s.timings["operators"] += t1 - t0

@@ -30,6 +30,9 @@ from .step import MpsSolver
 
 log = logging.getLogger(__name__)
 CHECKPOINT = "checkpoint.npz"
+# a run whose interior number density falls below this is logged as expanded (in 2D a
+# tenth more area for the same particles)
+EXPANSION_WARNING = 0.9
 
 
 def case_fingerprint(case) -> str:
@@ -47,6 +50,8 @@ class Recorder:
         self.next = {"sample": 0.0, "frame": 0.0, "checkpoint": case.run.checkpoint_interval or np.inf}
         self.dt = {"min": np.inf, "max": 0.0, "sum": 0.0}
         self.iterations = {"sum": 0, "max": 0}
+        # the mean n*/n0 where the kernel is whole, each step (MpsSolver.interior_density)
+        self.density = {"first": None, "min": None, "t_min": None, "last": None}
 
     def due(self, key: str, t: float) -> bool:
         return t >= self.next[key] - 1e-12
@@ -61,7 +66,7 @@ class Recorder:
     def to_arrays(self) -> dict:
         return {"probe_rows": np.array(self.probe_rows), "gauge_rows": np.array(self.gauge_rows),
                 "frames": json.dumps(self.frames), "next": json.dumps(self.next), "dt": json.dumps(self.dt),
-                "iterations": json.dumps(self.iterations)}
+                "iterations": json.dumps(self.iterations), "density": json.dumps(self.density)}
 
     def from_arrays(self, data) -> None:
         self.probe_rows = [r for r in data["probe_rows"]]
@@ -70,6 +75,18 @@ class Recorder:
         self.next = json.loads(str(data["next"]))
         self.dt = json.loads(str(data["dt"]))
         self.iterations = json.loads(str(data["iterations"]))
+        if "density" in data:
+            self.density = json.loads(str(data["density"]))
+
+    def record_density(self, value: float, t: float) -> None:
+        if not np.isfinite(value):
+            return
+        d = self.density
+        if d["first"] is None:
+            d["first"] = value
+        if d["min"] is None or value < d["min"]:
+            d["min"], d["t_min"] = value, t
+        d["last"] = value
 
 
 class MpsRun:
@@ -167,6 +184,10 @@ class MpsRun:
                        "wall_reflections": s.wall_reflections,
                        "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
             "steps": s.step_count, "simulated_time_s": s.t,
+            "interior_number_density": dict(rec.density, definition=(
+                "mean n*/n0 of the fluid particles with no free-surface particle within the small radius, each "
+                "step: 1 on the initial lattice, below 1 where the liquid has expanded (its volume grows as "
+                "1/value)")),
             "dt": {"min": rec.dt["min"] if s.step_count else None, "max": rec.dt["max"],
                    "mean": rec.dt["sum"] / steps},
             "wall_time_s": wall, "time_per_phase_s": phases,
@@ -201,6 +222,7 @@ class MpsRun:
                 rec.dt["sum"] += stats.dt
                 rec.iterations["sum"] += stats.iterations
                 rec.iterations["max"] = max(rec.iterations["max"], stats.iterations)
+                rec.record_density(s.interior_density, s.t)
                 self._outputs()
                 if self.progress:
                     self.progress(s.t, s.step_count, f"PPE it {stats.iterations}")
@@ -210,6 +232,10 @@ class MpsRun:
             log.error("MPS run stopped: %s (results so far kept in %s)", exc, self.out)
             raise
         self.status = "complete" if s.t >= cfg.duration - 1e-12 else "stopped"
+        low = rec.density["min"]
+        if low is not None and low < EXPANSION_WARNING:
+            log.warning("the liquid expanded: the mean n*/n0 where the kernel is whole fell to %.3f at t = %.3f s "
+                        "(1 on the initial lattice); its pressures and impacts are suspect", low, rec.density["t_min"])
         self.save()
         return self.manifest()
 

@@ -31,7 +31,7 @@ from .heap import retain_freed_memory
 from .neighbours import NeighbourList, Pairs, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import MATRIX_OBSERVERS, NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
-from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, splash_only_walls
+from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, near_surface, splash_only_walls
 from .variants import REGISTRIES
 
 
@@ -107,6 +107,8 @@ class MpsSolver:
         self.solver_rebuilds = 0
         self.pocket_particles = 0
         self.wall_reflections = 0
+        self.near_surface = np.zeros(0, dtype=bool)
+        self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
         size = self.layout.snapped
         self.extent = np.array([size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else []))
@@ -245,6 +247,12 @@ class MpsSolver:
         surface = np.zeros(self.size, dtype=bool)
         surface[active] = surface_active
         surface |= splash_only_walls(small, surface, self.kind, self.n_fluid)
+        # the liquid's volume, as the particles see it: the mean n*/n0 where the kernel is
+        # whole (no free-surface particle within the small radius); 1 on the initial
+        # lattice, below 1 where the liquid has expanded (the run's manifest keeps it)
+        self.near_surface = near_surface(small, surface)
+        inner = ~self.near_surface[:self.n_fluid]
+        self.interior_density = float(n_star[:self.n_fluid][inner].mean() / self.ref.n0) if inner.any() else math.nan
         return n_star, computed, surface
 
     def _pressure_standard(self, pairs: Pairs, small: Pairs, dt: float) -> tuple:

@@ -80,6 +80,15 @@ def splash_only_walls(pairs, surface, kind, n_fluid: int) -> np.ndarray:
     return (kind == WALL) & ~wet_inner
 
 
+def near_surface(pairs, surface) -> np.ndarray:
+    """Particles that are, or have within the small radius (``pairs``), a free-surface
+    particle: where the free surface may cut their kernel."""
+    near = surface.copy()
+    near[pairs.i[surface[pairs.j]]] = True
+    near[pairs.j[surface[pairs.i]]] = True
+    return near
+
+
 FREE_SURFACE = {
     "number-density": number_density,
     "asymmetry": asymmetry,

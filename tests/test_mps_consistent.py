@@ -124,3 +124,29 @@ def test_survives_the_first_lateral_impact_run_up():
         wall = max(wall, solver.wall_speed)
     bound = math.sqrt(2 * case.liquid.gravity * case.tank.height) + wall
     assert fastest < bound, f"fastest particle {fastest:.2f} m/s in 2 s, above {bound:.2f} m/s"
+
+
+def test_expanded_liquid_is_compressed_back_where_the_kernel_is_whole():
+    """The density term of item 4 on a state whose answer is known: the still tank's
+    lattice stretched upwards by 8 % from the bottom (n*/n0 about 0.93 inside; the
+    walls stay).  Deep particles get a source that pulls them
+    together (the term acts both ways where no free-surface particle is within the
+    small radius), with the coefficient gamma + (|n*/n0 - 1| - 0.05); rows by the
+    surface keep compression only and get no density source.  Without the change the
+    deep rows had no density source either (n* was clamped at n0)."""
+    case = load_case("hydrostatic", ["mps.spacing=0.01", "mps.scheme=consistent"])
+    solver = MpsSolver(case)
+    nf = solver.n_fluid
+    solver.position[:nf, 1] *= 1.08
+    pairs, small, _ = solver._pairs(solver.t)
+    n_star, _, surface = solver._detect(small)
+    deep = ~solver.near_surface[:nf]
+    assert deep.sum() > 0.3 * nf and solver.interior_density < 0.95
+    relative, gamma = solver.pressure_equation._density_term(n_star)
+    error = 1 - n_star[:nf] / solver.ref.n0
+    expanded = deep & (error > 0.06)
+    assert expanded.any()
+    np.testing.assert_allclose(gamma[:nf][expanded], case.mps.gamma + error[expanded] - 0.05, rtol=1e-12)
+    np.testing.assert_array_equal(relative[:nf][deep], n_star[:nf][deep])
+    near = solver.near_surface[:nf]
+    assert np.all(relative[:nf][near] >= solver.ref.n0) and np.all(gamma[:nf][near] == case.mps.gamma)

@@ -37,8 +37,14 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     # the consistent equation counts the unknown rows that kept the standard model
     kept = manifest["solver"]["rows_kept_standard"]
     assert (kept is None) == (case.mps.pressure_equation == "koshizuka-1996") and (kept is None or kept >= 0)
-    frames = json.loads((tmp_path / "cut" / "run.json").read_text())["outputs"]
-    assert (tmp_path / "cut" / frames["frames"]).exists()
+    cut = json.loads((tmp_path / "cut" / "run.json").read_text())
+    assert (tmp_path / "cut" / cut["outputs"]["frames"]).exists()
+    # the liquid's volume record survives the checkpoint: first, lowest and last values alike
+    density = {k: v for k, v in manifest["interior_number_density"].items() if k != "definition"}
+    assert density == {k: v for k, v in cut["interior_number_density"].items() if k != "definition"}
+    # 0.12 s of a gentle roll from rest: the interior keeps the lattice's n0 to 2 %
+    # (measured 2026-12-22: 0.99-1.00 at 1 s of this case, both schemes)
+    assert abs(density["first"] - 1) < 0.02 and abs(density["min"] - 1) < 0.02, density
 
 
 def test_resume_refuses_a_different_case(tmp_path):
