@@ -107,6 +107,7 @@ class ConsistentEquation:
         self.s = solver
         self.kept_standard = np.zeros(0, dtype=bool)
         self.standard_rows = 0   # rows that kept the standard model, summed over the run
+        self._slots = None       # (the list's key, _pattern's structure)
 
     def _relative_density(self, small, k, n_star, g_eff, dt):
         """``n*`` of the fluid with each rigid particle moved by ``dt^2 (g - a_w)``, the
@@ -133,33 +134,68 @@ class ConsistentEquation:
                          np.minimum(s.cfg.gamma + np.maximum(error - EXPANSION_BAND, 0.0), MAX_GAMMA))
         return np.where(near, np.maximum(relative, s.ref.n0), relative), gamma
 
+    def _pattern(self, pairs):
+        """The CSR structure of the fluid rows over the Verlet list's pairs, built once
+        per list: the slot of each list pair's entry in row ``i`` (``upper``), in a
+        fluid ``j``'s row (``lower``, -1 for a rigid ``j``), and of each diagonal."""
+        s = self.s
+        key = (s.neighbours.builds, id(pairs.i), len(pairs.i))
+        if self._slots is not None and self._slots[0] == key:
+            return self._slots[1]
+        nf, size = s.n_fluid, s.size
+        self._slots = None
+        i, j = pairs.i, pairs.j
+        kf = np.flatnonzero(i < nf)
+        fj = kf[j[kf] < nf]
+        rows = np.concatenate([i[kf], j[fj], np.arange(nf)]).astype(np.int64)
+        cols = np.concatenate([j[kf], i[fj], np.arange(nf)]).astype(np.int64)
+        # no key repeats: the list's pairs are unique with i < j, so (i, j) lies above the
+        # diagonal and (j, i) below it
+        order = np.argsort(rows * size + cols, kind="stable")
+        index_type = np.int32 if len(rows) < 2**31 - 1 else np.int64
+        slot = np.empty(len(rows), dtype=index_type)
+        slot[order] = np.arange(len(rows), dtype=index_type)
+        upper = np.full(len(i), -1, dtype=index_type)
+        upper[kf] = slot[:len(kf)]
+        lower = np.full(len(i), -1, dtype=index_type)
+        lower[fj] = slot[len(kf):len(kf) + len(fj)]
+        indptr = np.zeros(nf + 1, dtype=index_type)
+        np.cumsum(np.bincount(rows, minlength=nf), out=indptr[1:])
+        pattern = {"upper": upper, "lower": lower, "diag": slot[len(kf) + len(fj):],
+                   "indices": cols[order].astype(index_type), "indptr": indptr, "nnz": len(rows)}
+        self._slots = (key, pattern)
+        return pattern
+
     def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
         """The fluid rows of the first-order-consistent Laplacian over all particles (of
-        the standard model over the same pairs with ``first_moment = False``), assembled
-        from one list of entries.  Measured on the 1.5 mm dam break (10 steps, alternated
-        twice with the former assembly from sparse sums and products of the model's
-        parts, another benchmark on the other core) *(script)*: 131.5 and 128.7 against
-        168.5 and 157.3 ms of assembly a step, the pressures equal to 1.4e-10 of the
-        largest."""
+        the standard model over the same pairs with ``first_moment = False``), summed
+        into the list's CSR structure (:meth:`_pattern`), the first moments from the
+        weights' matrix.  Measured on the 1.5 mm dam break (20 steps after 3, alternated
+        twice with the former assembly from a list of (row, column, value) entries
+        summed by ``scipy.sparse``, nothing else running) *(script)*: 57.4 and 59.1
+        against 86.2 and 86.3 ms of assembly a step, 158.6 and 163.3 against 187.6 and
+        191.2 ms a step; the pressures after 40 steps equal to 2e-9 of the largest."""
         s = self.s
         nf, size, dim = s.n_fluid, s.size, s.dim
+        pattern = self._pattern(pairs)
         keep = np.flatnonzero((pairs.w_lap > 0) & (pairs.i < nf) & defined_all[pairs.i] & defined_all[pairs.j])
         i, j, w = pairs.i[keep].astype(np.intp), pairs.j[keep].astype(np.intp), pairs.w_lap[keep]
         c = 2 * dim / (s.ref.lam * s.ref.n0_laplacian)
         # the standard model's off-diagonal entries in the fluid rows (the list's pairs have
         # i < j and i fluid; a fluid j's row gets the pair too) and its diagonal
         fluid_j = j < nf
-        rows = [i, j[fluid_j]]
-        cols = [j, i[fluid_j]]
-        vals = [c * w, c * w[fluid_j]]
-        diag = -(np.bincount(i, vals[0], minlength=nf) + np.bincount(j[fluid_j], vals[1], minlength=nf))
+        w_fluid = w[fluid_j]
+        off = np.bincount(np.concatenate([pattern["upper"][keep], pattern["lower"][keep[fluid_j]]]),
+                          np.concatenate([w, w_fluid]), minlength=pattern["nnz"])
+        weights = sp.csr_matrix((off, pattern["indices"], pattern["indptr"]), shape=(nf, size))
+        row_sum = np.asarray(weights.sum(axis=1)).ravel()
+        data = c * off
+        diag = -c * row_sum
         self.kept_standard = np.zeros(nf, dtype=bool)
         if first_moment:
-            # first moments b_i = sum_j w_ij (r_j - r_i)
-            wdx = (ops.rows(s.position, j) - ops.rows(s.position, i)) * w[:, None]
-            b = np.column_stack([np.bincount(i, wdx[:, a], minlength=nf)
-                                 - np.bincount(j[fluid_j], wdx[fluid_j, a], minlength=nf) for a in range(dim)])
-            del wdx
+            # first moments b_i = sum_j w_ij (r_j - r_i), from the weights' matrix (the
+            # diagonal slots hold zero in it)
+            b = weights @ s.position - row_sum[:, None] * s.position[:nf]
             # the consistency term r_ij . <grad P>_i summed with the weights, b_i . C_i G_i P,
             # with the corrected gradient (G P)_i = D/n0 sum_j (P_j - P_i) (r_j - r_i) w_ij /
             # r_ij^2 over the small radius (every rigid particle within it of a fluid particle
@@ -179,14 +215,11 @@ class ConsistentEquation:
             # the standard model; on a still tank no unknown row does (tests)
             self.kept_standard = ~(diag - c * t_diag <= MIN_DIAGONAL_SHARE * diag)
             use = ~self.kept_standard
-            rows += [si, sj[fl]]
-            cols += [sj, si[fl]]
-            vals += [-c * t_i * use[si], -c * t_j * use[sj[fl]]]
+            data += np.bincount(np.concatenate([pattern["upper"][small.index], pattern["lower"][small.index[fl]]]),
+                                np.concatenate([-c * t_i * use[si], -c * t_j * use[sj[fl]]]), minlength=pattern["nnz"])
             diag = diag - c * t_diag * use
-        rows.append(np.arange(nf))
-        cols.append(np.arange(nf))
-        vals.append(diag)
-        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nf, size))
+        data[pattern["diag"]] = diag
+        return sp.csr_matrix((data, pattern["indices"], pattern["indptr"]), shape=(nf, size))
 
     def __call__(self, pairs, small, dt):
         s = self.s

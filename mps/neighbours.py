@@ -30,6 +30,8 @@ class Pairs:
     # the list's pairs with dummies follow its first n_head pairs (NeighbourList's
     # tail_from); None: no such order
     n_head: int | None = None
+    # pair_lists' small subset: each pair's position in the list it came from
+    index: np.ndarray | None = None
 
 
 def small_subset(pairs: Pairs) -> Pairs:
@@ -95,7 +97,7 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     r_small = np.sqrt(r2)
     np.maximum(r2, 1e-12 * re_small**2, out=r2)
     # the small subset carries no Laplacian weights: the Laplacians run over the list
-    small = Pairs(si, sj, dx, r2, r_small, w_near, None)
+    small = Pairs(si, sj, dx, r2, r_small, w_near, None, index=near)
     return Pairs(i, j, None, None, None, None, w_lap, n_head), small
 
 

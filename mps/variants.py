@@ -70,8 +70,9 @@ SCHEMES = {
     # the still tank reach 0.025 sqrt(g h)).  Measured 2026-12-22 at 20 particles over
     # the depth (one run each), the density term acting both ways where the kernel is
     # whole (mps.consistent, item 4): still tank 0.0132 sqrt(g h), bottom pressure
-    # -2.74 %, sloshing period -1.5 % (2026-12-21, compression only: 0.0121, -1.6 %,
-    # -1.7 %).
+    # -2.74 %, sloshing period -1.5 % (-2.3 % after an assembly change that moved the
+    # pressures by 2e-9: the fit's round-off spread; 2026-12-21, compression only:
+    # 0.0121, -1.6 %, -1.7 %).
     # Fluid pairs collide at 0.7 l0 (Koshizuka's model; the others' 0.5): with 0.5 the
     # scheme diverged on spheric10-lateral-water at 10 mm at 1.76 s, an interior
     # particle falling onto a neighbour the surface test called free surface (P = 0),
