@@ -179,7 +179,7 @@ class ConsistentEquation:
         nf, size, dim = s.n_fluid, s.size, s.dim
         pattern = self._pattern(pairs)
         keep = np.flatnonzero((pairs.w_lap > 0) & (pairs.i < nf) & defined_all[pairs.i] & defined_all[pairs.j])
-        i, j, w = pairs.i[keep].astype(np.intp), pairs.j[keep].astype(np.intp), pairs.w_lap[keep]
+        j, w = pairs.j[keep], pairs.w_lap[keep]
         c = 2 * dim / (s.ref.lam * s.ref.n0_laplacian)
         # the standard model's off-diagonal entries in the fluid rows (the list's pairs have
         # i < j and i fluid; a fluid j's row gets the pair too) and its diagonal

@@ -30,8 +30,8 @@ from .step import MpsSolver
 
 log = logging.getLogger(__name__)
 CHECKPOINT = "checkpoint.npz"
-# a run whose interior number density falls below this is logged as expanded (in 2D a
-# tenth more area for the same particles)
+# a run whose interior number density falls below this is logged as expanded (a ninth
+# more volume for the same particles)
 EXPANSION_WARNING = 0.9
 
 
