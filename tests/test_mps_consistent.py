@@ -128,7 +128,7 @@ def test_survives_the_first_lateral_impact_run_up():
 
 def test_expanded_liquid_is_compressed_back_where_the_kernel_is_whole():
     """The density term of item 4 on a state whose answer is known: the still tank's
-    lattice stretched upwards by 8 % from the bottom (n*/n0 about 0.93 inside; the
+    lattice stretched upwards by 8 % from the bottom (the mean n*/n0 inside 0.91; the
     walls stay).  Deep particles get a source that pulls them
     together (the term acts both ways where no free-surface particle is within the
     small radius), with the coefficient gamma + (|n*/n0 - 1| - 0.05); rows by the

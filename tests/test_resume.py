@@ -43,7 +43,7 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     density = {k: v for k, v in manifest["interior_number_density"].items() if k != "definition"}
     assert density == {k: v for k, v in cut["interior_number_density"].items() if k != "definition"}
     # 0.12 s of a gentle roll from rest: the interior keeps the lattice's n0 to 2 %
-    # (measured 2026-12-22: 0.99-1.00 at 1 s of this case, both schemes)
+    # (measured 2026-12-22 on this roll at 10 mm, 1 s in: stabilised 0.993, consistent 0.979)
     assert abs(density["first"] - 1) < 0.02 and abs(density["min"] - 1) < 0.02, density
 
 
