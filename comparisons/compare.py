@@ -202,6 +202,8 @@ def _period(t, eta, case) -> dict:
 def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, case) -> dict:
     out = {"method": run.method, "path": str(run.path), "status": run.manifest.get("status"),
            "wall_time_s": run.manifest.get("wall_time_s"), "resolution": resolution(run),
+           # MPS: the lowest mean n*/n0 where the kernel is whole (run.json), the liquid's volume
+           "interior_number_density_min": (run.manifest.get("interior_number_density") or {}).get("min"),
            "probes": {}, "gauges": {}, "surge_front": {}}
     for name, ref in ref_probes.items():
         if name in run.probes and run.probe_t.size > 1:

@@ -63,11 +63,16 @@ def _resolution(res: dict) -> str:
 
 def runs_table(scores: dict) -> Table:
     table = Table("Runs: wall time, resolution and overall error",
-                  ["method", "status", "wall time (s)", "resolution", "error", "error measure"])
+                  ["method", "status", "wall time (s)", "resolution", "error", "error measure", "lowest interior n*/n0"],
+                  note="lowest interior n*/n0 (MPS): the lowest over the steps of the mean n*/n0 of the fluid particles "
+                       "with no free-surface particle within the small radius; 1: the liquid keeps its volume, 0.9: "
+                       "it has grown by a ninth (run.json: interior_number_density).")
     for label, m in scores["methods"].items():
         summary = m.get("summary", {})
+        density = m.get("interior_number_density_min")
         table.rows.append([label, str(m.get("status")), fmt(m.get("wall_time_s")), _resolution(m.get("resolution", {})),
-                           fmt(summary.get("error"), 3), summary.get("error_name", "")])
+                           fmt(summary.get("error"), 3), summary.get("error_name", ""),
+                           "-" if density is None else f"{density:.3f}"])
     return table
 
 

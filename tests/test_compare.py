@@ -99,6 +99,23 @@ def test_compare_prints_tables_and_refuses_a_missing_run(tmp_path, capsys):
     assert "no run.json" in capsys.readouterr().err
 
 
+def test_compare_shows_the_volume_record(tmp_path, capsys):
+    """The runs table carries an MPS run's lowest interior n*/n0 (run.json's
+    interior_number_density), and '-' for a run without one."""
+    mps = write_run(tmp_path / "mps", "mps")
+    manifest = json.loads((mps / "run.json").read_text())
+    manifest["interior_number_density"] = {"first": 1.0001, "min": 0.9376, "t_min": 6.34, "last": 0.9465}
+    write_json(mps / "run.json", manifest)
+    vof = write_run(tmp_path / "vof", "vof")
+    out = compare_json(capsys, mps, vof)
+    assert out["methods"]["mps"]["interior_number_density_min"] == 0.9376
+    assert out["methods"]["vof"]["interior_number_density_min"] is None
+    assert main(["compare", str(mps), str(vof)]) == 0
+    rows = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()
+            if line.startswith(("mps ", "vof ")) and "complete" in line}
+    assert rows["mps"][-1] == "0.938" and rows["vof"][-1] == "-"
+
+
 def write_dam_break(path, stretch=1.0):
     """A Martin & Moyce run whose particle frames put the surge front at `stretch` times
     the PySPH digitisation of the experiment (a lattice of fluid ending exactly there)."""
