@@ -107,7 +107,7 @@ class ConsistentEquation:
         self.s = solver
         self.kept_standard = np.zeros(0, dtype=bool)
         self.standard_rows = 0   # rows that kept the standard model, summed over the run
-        self._slots = None       # (the list's key, _pattern's structure)
+        self._slots = None       # (the list's index array, _pattern's structure)
 
     def _relative_density(self, small, k, n_star, g_eff, dt):
         """``n*`` of the fluid with each rigid particle moved by ``dt^2 (g - a_w)``, the
@@ -139,11 +139,11 @@ class ConsistentEquation:
         per list: the slot of each list pair's entry in row ``i`` (``upper``), in a
         fluid ``j``'s row (``lower``, -1 for a rigid ``j``), and of each diagonal."""
         s = self.s
-        key = (s.neighbours.builds, id(pairs.i), len(pairs.i))
-        if self._slots is not None and self._slots[0] == key:
+        # keyed like mps.walls' pattern: the list's index array, replaced at every rebuild
+        if self._slots is not None and self._slots[0] is pairs.i:
             return self._slots[1]
         nf, size = s.n_fluid, s.size
-        self._slots = None
+        self._slots = None   # the old list's structure goes first
         i, j = pairs.i, pairs.j
         kf = np.flatnonzero(i < nf)
         fj = kf[j[kf] < nf]
@@ -163,7 +163,7 @@ class ConsistentEquation:
         np.cumsum(np.bincount(rows, minlength=nf), out=indptr[1:])
         pattern = {"upper": upper, "lower": lower, "diag": slot[len(kf) + len(fj):],
                    "indices": cols[order].astype(index_type), "indptr": indptr, "nnz": len(rows)}
-        self._slots = (key, pattern)
+        self._slots = (pairs.i, pattern)
         return pattern
 
     def _laplacian_rows(self, pairs, small, defined_all, first_moment: bool = True):
@@ -227,8 +227,7 @@ class ConsistentEquation:
         t_new = s.t + dt
         t0 = time.perf_counter()
         n_star, computed, surface = s._detect(small)
-        # the small-radius pairs of a fluid and a rigid particle (the list's i < j: i fluid)
-        wet_pairs = np.flatnonzero((small.i < nf) & (small.j >= nf))
+        wet_pairs = s.walls.wet_pairs(small)
         E, e, defined, g_eff = s.walls.extrapolation(small, wet_pairs, t_new)
         div = None
         if s.need_div:

@@ -142,6 +142,12 @@ class ExtrapolatedWalls(_Walls):
         acc = (v_plus - v_minus) / (t + h - max(t - h, 0.0))
         return s.gravity - acc
 
+    def wet_pairs(self, pairs) -> np.ndarray:
+        """The indices of the small-radius ``pairs`` of a fluid i and a rigid j (the
+        list's pairs have i < j, so the fluid one is i)."""
+        nf = self.s.n_fluid
+        return np.flatnonzero((pairs.i < nf) & (pairs.j >= nf))
+
     def extrapolation(self, pairs, k, t):
         """The rigid pressures as an affine map of the fluid's, ``P_rigid = E P_fluid + e``
         (``E``: CSR, rigid rows and fluid columns), from the small-radius ``pairs`` ``k``
@@ -178,8 +184,7 @@ class ExtrapolatedWalls(_Walls):
 
     def rigid_pressure(self, pairs, pressure, t):
         nf = self.s.n_fluid
-        k = np.flatnonzero((pairs.i < nf) & (pairs.j >= nf))
-        E, e, _, _ = self.extrapolation(pairs, k, t)
+        E, e, _, _ = self.extrapolation(pairs, self.wet_pairs(pairs), t)
         pressure[nf:] = E @ pressure[:nf] + e
 
 
