@@ -160,6 +160,8 @@ def _koshizuka_oka() -> dict[str, Series]:
                             "MPS of Koshizuka & Oka 1996 (PySPH digitisation)"),
         "surge_front_mps_openmps": ("dambreak/openmps_koshizuka_oka1996_mps_surge_front.csv", "numerical",
                                     "MPS of Koshizuka & Oka 1996 (OpenMps digitisation)"),
+        "surge_front_sola_vof": ("dambreak/openmps_hirt_nichols1981_sola_vof_surge_front.csv", "numerical",
+                                 "SOLA-VOF of Hirt & Nichols 1981 (OpenMps digitisation)"),
     }, width=0.146)
     for k in range(1, 11):
         instant = k / 10

@@ -96,7 +96,7 @@ def test_copies_are_byte_identical_to_shared_data():
     # names its own source
     not_shared = {"spheric10_lateral_water_roll_motion.csv"}
     files = [p for p in experiments.DATA_DIR.rglob("*") if p.suffix in (".csv", ".tsv") and p.name not in not_shared]
-    assert len(files) == 22
+    assert len(files) == 23
     for path in files:
         relative = path.relative_to(experiments.DATA_DIR).as_posix()
         source = mapping.get(relative, relative.replace("koshizuka_oka1996_shape/",

@@ -73,7 +73,9 @@ FINDINGS = {
     "to 18.0, 21.2, 20.9 % (mean 13.2, 14.2, 15.6 %); interFoam at a/20, a/40, a/80 by up to 18.9, 20.0, 19.6 % (mean "
     "12.5, 12.9, 12.8 %), its front at t sqrt(2g/a) = 2 converged to 0.1 % (2.638, 2.639, 2.637 a): both methods "
     "converge to a front about 13 % ahead of the experiment, so the 10 % measures the experiment's offset from the "
-    "incompressible model, not the discretisation",
+    "incompressible model, not the discretisation.  The published simulations place it so too: this scheme's front "
+    "is within 2.4-4.3 % of Koshizuka & Oka's MPS (1996) and Hirt & Nichols' SOLA-VOF (1981) (2026-12-22, "
+    "test_dambreak_front_agrees_with_published_simulations)",
     ("dambreak_interior_pressure", "mlparticle-sjtu"): "in 40 % of the steps of 1 <= t sqrt(2g/a) < 2 (98 of 243, a/20; "
     "a/40: 236 of 483) 90 % or more of the interior fluid particles are at P <= 0, the pressure alternating between "
     "that and overshoots of 2,000-9,000 Pa (rho g 2a = 1,121 Pa).  Measured 2026-12-15 (one run each): the rms of the "
@@ -284,6 +286,31 @@ def test_dambreak_front_agrees_with_vof(surge_front, vof_surge_front):
     assert keep.sum() >= 10, f"interFoam wrote {keep.sum()} interfaces in 0.3 < t sqrt(2g/a) < 3"
     err = np.interp(vt[keep], times, fronts) / vz[keep] - 1
     assert np.abs(err).max() < 0.05, f"MPS / interFoam front - 1 at t sqrt(2g/a) = {np.round(vt[keep], 2)}: {np.round(err, 3)}"
+
+
+def test_dambreak_front_agrees_with_published_simulations(surge_front):
+    """The same collapse as published simulations computed it: Koshizuka & Oka's own MPS
+    (1996, two digitisations) and Hirt & Nichols' SOLA-VOF (1981), on the axes
+    t sqrt(2g/L), Z/L of a column of height 2L (this column's shape; their tank's far wall
+    at 4L lies beyond the front for t sqrt(2g/L) < 3).  Tolerance 7 %: this a/20 front is
+    placed to about one spacing, 5 % of the front at its smallest (Z = L), and the
+    published curves differ from each other by up to 6.1 % (Hirt & Nichols against the
+    OpenMps digitisation of Koshizuka & Oka; the two digitisations by up to 1.2 %).
+    Measured 2026-12-22 (one run each, 0.3 < t sqrt(2g/L) < 3): stabilised within 2.4 /
+    3.5 / 4.3 % of the three curves, mlparticle-sjtu 2.8 / 3.0 / 4.4 %, consistent 4.1 /
+    5.1 / 4.2 %, while each scheme leads the experiment of Koshizuka & Oka by up to 18-24 %
+    and Martin & Moyce's by up to 17-20 %: the simulations of 1981 and 1996 lead the
+    experiments as far as this suite's do (see the findings of test_dambreak_front_whole_range)."""
+    _, times, fronts, _ = surge_front
+    published = load_experiment("koshizuka-oka-1996").of("surge_front", kind="numerical")
+    assert len(published) == 3
+    for series in published:
+        width = 0.146
+        t, z = series.x * math.sqrt(2 * G / width), series.y / width      # back to t sqrt(2g/L), Z/L
+        keep = (t > 0.3) & (t < 3.0)
+        assert keep.sum() >= 10, series.label
+        err = np.interp(t[keep], times, fronts) / z[keep] - 1
+        assert np.abs(err).max() < 0.07, f"{series.label}: MPS front / published - 1 = {np.round(err, 3)}"
 
 
 def test_dambreak_interior_pressure_stays_loaded(request, surge_front):
