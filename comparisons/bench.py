@@ -47,7 +47,11 @@ def _resident_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: int, queue) -> None:
+def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: int, queue,
+                     until: float | None = None) -> None:
+    """``until``: time steps until this simulated time (s from rest, warm-up included)
+    instead of ``steps`` of them: the wall time per simulated second of a developed
+    flow, whose steps are smaller and dearer than those from rest."""
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
     from slosh.case import load_case  # noqa: PLC0415
@@ -69,9 +73,15 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             kernel0 = resource.getrusage(resource.RUSAGE_SELF).ru_stime
             t0 = time.perf_counter()
             sim0 = solver.t
-            for _ in range(steps):
-                iterations.append(solver.step().iterations)
+            if until is None:
+                for _ in range(steps):
+                    iterations.append(solver.step().iterations)
+            else:
+                while solver.t < until:
+                    iterations.append(solver.step().iterations)
+            steps = len(iterations)
             wall = time.perf_counter() - t0
+            t_end = solver.t
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             # the matrix for the product's price comes from one more, untimed, step: kept
             # through the timed ones, each step's matrix lived on while the next step
@@ -83,15 +93,17 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         counts = solver.layout.counts
         per_step = wall / steps
-        per_simulated_s = wall / max(solver.t - sim0, 1e-300)
+        # the timed steps' simulated time (not the untimed step's after them)
+        per_simulated_s = wall / max(t_end - sim0, 1e-300)
         # a scale-free figure: wall time per unit of sqrt(h / g) (h the depth or the
         # dam-break column height), comparable between tanks of other sizes
         reference_time = (case.depth / case.liquid.gravity) ** 0.5
         queue.put({
             "case": case_name, "overrides": overrides, "spacing": case.mps.spacing, "dimension": case.dimension,
             "particles": counts, "pressure_unknowns_max": int(last["matrix"].shape[0]),
-            "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup,
-            "simulated_time_s": solver.t - sim0, "wall_time_s": wall, "wall_per_step_s": per_step,
+            "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup, "until_s": until,
+            "neighbour_builds": solver.neighbours.builds, "solver_rebuilds": solver.solver_rebuilds,
+            "simulated_time_s": t_end - sim0, "end_time_s": t_end, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
             "wall_per_simulated_s": per_simulated_s,
             "reference_time_s": reference_time, "wall_per_reference_time_s": per_simulated_s * reference_time,
@@ -112,7 +124,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
         queue.put({"error": f"{type(exc).__name__}: {exc}"})
 
 
-def bench_mps(case: str, resolutions: list[float], steps: int, warmup: int = 3, overrides=(), rounds: int = 1) -> list[dict]:
+def bench_mps(case: str, resolutions: list[float], steps: int, warmup: int = 3, overrides=(), rounds: int = 1,
+              until: float | None = None) -> list[dict]:
     """One child process per resolution and round; returns one row per resolution, in
     resolution order.
 
@@ -128,7 +141,7 @@ def bench_mps(case: str, resolutions: list[float], steps: int, warmup: int = 3, 
         for spacing in resolutions:
             queue = ctx.Queue()
             proc = ctx.Process(target=_bench_mps_child,
-                               args=(case, list(overrides) + [f"mps.spacing={spacing}"], steps, warmup, queue))
+                               args=(case, list(overrides) + [f"mps.spacing={spacing}"], steps, warmup, queue, until))
             proc.start()
             row = queue.get()
             proc.join()
@@ -239,6 +252,11 @@ def markdown(result: dict) -> str:
         if any(r.get("heap_retains_freed_memory") for r in result["mps"]):
             lines += ["", "kernel % marked *: freed large blocks kept in the heap (mps.heap; SLOSH_HEAP_RETAIN=0 "
                       "turns it off)"]
+        if result["mps"][0].get("until_s") is not None:
+            lines += ["", f"timed from the warm-up until t = {result['mps'][0]['until_s']:g} s from rest (the developed "
+                      "flow); neighbour-list and multigrid-hierarchy builds in the run: " + "; ".join(
+                          f"{r['spacing']:g}: {r['neighbour_builds']} and {r['solver_rebuilds']} in "
+                          f"{r['steps'] + r['warmup_steps']} steps" for r in result["mps"])]
         rounds = result["mps"][0].get("rounds", 1)
         if rounds > 1:
             lines += ["", f"{rounds} rounds, round-robin over the resolutions: each row is its resolution's fastest "
@@ -334,12 +352,13 @@ def ablation_markdown(rows: list[dict]) -> str:
 
 
 def run_bench(method: str, case: str, spacings, cells, steps: int, duration: float, out: Path, overrides=(),
-              rounds: int = 1) -> dict:
-    """``spacings`` for MPS and ``cells`` for VOF (:func:`resolutions`)."""
+              rounds: int = 1, until: float | None = None) -> dict:
+    """``spacings`` for MPS and ``cells`` for VOF (:func:`resolutions`); ``until``: MPS
+    steps to that simulated time instead of ``steps``."""
     out.mkdir(parents=True, exist_ok=True)
     result = _header()
     if method in ("mps", "all"):
-        result["mps"] = bench_mps(case, spacings, steps, overrides=overrides, rounds=rounds)
+        result["mps"] = bench_mps(case, spacings, steps, overrides=overrides, rounds=rounds, until=until)
         result.update(mps_scaling(result["mps"]))
     if method in ("vof", "all"):
         result["vof"] = bench_vof(case, cells, duration, out)
@@ -360,6 +379,9 @@ def add_arguments(parser) -> None:
                         help="comma-separated spacings / cell sizes in m (default: 0.01,0.005 for MPS)")
     parser.add_argument("--steps", type=int, default=50, help="timed MPS steps per resolution")
     parser.add_argument("--duration", type=float, default=0.2, help="simulated seconds per VOF resolution")
+    parser.add_argument("--simulate", type=float, default=None, metavar="T",
+                        help="MPS: time the steps until T simulated seconds from rest instead of --steps (the wall "
+                             "time per simulated second of the developed flow)")
     parser.add_argument("--rounds", type=int, default=1,
                         help="MPS: run the resolutions round-robin this many times and keep each one's fastest "
                              "round (every round's time is reported too)")
@@ -408,6 +430,8 @@ def check_arguments(args) -> None:
         raise CaseError("--rounds", args.rounds, "a positive number of rounds")
     if args.duration <= 0:
         raise CaseError("--duration", args.duration, "a positive simulated time in s")
+    if args.simulate is not None and args.simulate <= 0:
+        raise CaseError("--simulate", args.simulate, "a positive simulated time in s")
     if args.method == "variants":
         # the base (--set) applies to every case of the matrix: each must accept it
         from comparisons.variants_matrix import CASES  # noqa: PLC0415
@@ -457,7 +481,7 @@ def main(args) -> int:
         print(f"written: {Path(args.out) / 'speed_vs_error.png'}")
         return 0
     result = run_bench(args.method, args.case, *resolutions(args), args.steps, args.duration, Path(args.out),
-                       args.set, rounds=args.rounds)
+                       args.set, rounds=args.rounds, until=args.simulate)
     print(markdown(result))
     print(f"written: {Path(args.out) / 'bench.json'}, {Path(args.out) / 'bench.md'}")
     return 0

@@ -186,3 +186,22 @@ def test_bench_mps_runs_the_consistent_scheme(tmp_path):
     assert code == 0
     row = json.loads((tmp_path / "bench.json").read_text())["mps"][0]
     assert row["step_cost_in_spmv"] > 0 and row["pressure_unknowns_max"] == row["particles"]["fluid"]
+
+
+def test_bench_mps_simulate_times_steps_to_a_simulated_time(tmp_path):
+    """--simulate T: the timed steps run from the warm-up to T simulated seconds, and the
+    wall time per simulated second is that run's (the developed flow's, not the first
+    steps')."""
+    code = main(["bench", "mps", "dambreak-martin-moyce", "--resolutions", "0.007", "--simulate", "0.02",
+                 "--out", str(tmp_path)])
+    assert code == 0
+    row = json.loads((tmp_path / "bench.json").read_text())["mps"][0]
+    assert row["until_s"] == 0.02 and row["steps"] > 3
+    # the timed steps end at the first step at or past 0.02 s: one step (at most dt_max,
+    # 1 ms) beyond it; they began after the three warm-up steps
+    assert 0.02 <= row["end_time_s"] < 0.02 + 1e-3
+    assert 0 < row["end_time_s"] - row["simulated_time_s"] <= 3e-3
+    assert row["wall_per_simulated_s"] == row["wall_time_s"] / row["simulated_time_s"]
+    assert row["neighbour_builds"] >= 1
+    assert "timed from the warm-up until t = 0.02 s" in (tmp_path / "bench.md").read_text()
+    assert main(["bench", "mps", "hydrostatic", "--simulate", "0", "--out", str(tmp_path / "b")]) != 0
