@@ -2,7 +2,7 @@
 
 For every resolution the MPS benchmark runs in a fresh child process (so that the
 peak resident memory is that resolution's own): a few warm-up steps, then a fixed
-number of timed steps.  It records particles by kind, steps, simulated time, wall
+number of timed steps, or the steps to a given simulated time (``--simulate``).  It records particles by kind, steps, simulated time, wall
 time, particle-steps per second, wall time per simulated second, time per phase,
 pressure-solver iterations, peak memory, and the step cost in units of one sparse
 matrix-vector product with the same pressure matrix timed in the same process (a
@@ -81,7 +81,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
                     iterations.append(solver.step().iterations)
             steps = len(iterations)
             wall = time.perf_counter() - t0
-            t_end = solver.t
+            t_end, builds = solver.t, solver.neighbours.builds
+            rebuilds = solver.solver_rebuilds
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             # the matrix for the product's price comes from one more, untimed, step: kept
             # through the timed ones, each step's matrix lived on while the next step
@@ -102,7 +103,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "case": case_name, "overrides": overrides, "spacing": case.mps.spacing, "dimension": case.dimension,
             "particles": counts, "pressure_unknowns_max": int(last["matrix"].shape[0]),
             "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup, "until_s": until,
-            "neighbour_builds": solver.neighbours.builds, "solver_rebuilds": solver.solver_rebuilds,
+            "neighbour_builds": builds, "solver_rebuilds": rebuilds,
             "simulated_time_s": t_end - sim0, "end_time_s": t_end, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
             "wall_per_simulated_s": per_simulated_s,
@@ -432,6 +433,9 @@ def check_arguments(args) -> None:
         raise CaseError("--duration", args.duration, "a positive simulated time in s")
     if args.simulate is not None and args.simulate <= 0:
         raise CaseError("--simulate", args.simulate, "a positive simulated time in s")
+    if args.simulate is not None and (args.method not in ("mps", "all") or args.vs_error):
+        raise CaseError("--simulate", args.simulate, "times the MPS benchmark only (slosh bench mps|all); "
+                        "--vs-error and vof take --duration")
     if args.method == "variants":
         # the base (--set) applies to every case of the matrix: each must accept it
         from comparisons.variants_matrix import CASES  # noqa: PLC0415

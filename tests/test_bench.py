@@ -205,3 +205,4 @@ def test_bench_mps_simulate_times_steps_to_a_simulated_time(tmp_path):
     assert row["neighbour_builds"] >= 1
     assert "timed from the warm-up until t = 0.02 s" in (tmp_path / "bench.md").read_text()
     assert main(["bench", "mps", "hydrostatic", "--simulate", "0", "--out", str(tmp_path / "b")]) != 0
+    assert main(["bench", "vof", "hydrostatic", "--simulate", "0.1", "--out", str(tmp_path / "c")]) != 0
