@@ -104,7 +104,6 @@ class MpsSolver:
         # constant for a case (a motion table's bound is read from its spline): found once
         self.wall_speed = wall_speed_bound(case, self.motion)
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
-        self.solver_rebuilds = 0
         self.pocket_particles = 0
         self.wall_reflections = 0
         self.near_surface = np.zeros(0, dtype=bool)
@@ -117,6 +116,12 @@ class MpsSolver:
                                         tail_from=self.n_active)
         self.timings = defaultdict(float)
         self.reset(0.0)
+
+    @property
+    def solver_rebuilds(self) -> int:
+        """Preconditioner (multigrid hierarchy) builds so far, whichever pressure equation
+        called the solver (the consistent equation solves through it too)."""
+        return self.linear_solver.rebuilds
 
     # ------------------------------------------------------------------ set-up
     def reset(self, t: float) -> None:
@@ -292,7 +297,6 @@ class MpsSolver:
         pressure[:n] = np.where(unknown[:n], x, 0.0)
         self.timings["pressure_solve"] += time.perf_counter() - t2
         self.timings["pressure_setup"] += info.setup_s
-        self.solver_rebuilds = self.linear_solver.rebuilds
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         t3 = time.perf_counter()

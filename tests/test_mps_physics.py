@@ -304,8 +304,8 @@ def test_dambreak_front_agrees_with_published_simulations(surge_front):
     _, times, fronts, _ = surge_front
     published = load_experiment("koshizuka-oka-1996").of("surge_front", kind="numerical")
     assert len(published) == 3
+    width = load_case("dambreak-koshizuka-oka").liquid.column.width     # L, as the loader scales them
     for series in published:
-        width = 0.146
         t, z = series.x * math.sqrt(2 * G / width), series.y / width      # back to t sqrt(2g/L), Z/L
         keep = (t > 0.3) & (t < 3.0)
         assert keep.sum() >= 10, series.label
