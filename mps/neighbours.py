@@ -2,8 +2,10 @@
 
 Candidate pairs are found once within ``re_laplacian + skin`` (scipy's
 ``cKDTree.query_pairs``, C++, ndarray output) and reused while no fluid particle
-has moved more than ``skin / 2`` relative to the tank since the search, which
-keeps every pair within the Laplacian radius in the list.  Distances and weights
+has moved more than ``skin / 2`` relative to the tank since the search, or, failing
+that, while none has moved by the skin and no two particles now within the radius
+have moved by the skin relative to each other; either keeps every pair within the
+Laplacian radius in the list.  Distances and weights
 are recomputed from the current positions every time :meth:`NeighbourList.pairs`
 is called.  Pairs between two rigid (wall/dummy) particles are excluded: their
 contributions are constant and precomputed (:func:`rigid_pairs`).
@@ -120,20 +122,33 @@ PAIR_CHUNK = 1 << 16
 class NeighbourList:
     """Verlet list over all particles with fluid first (indices ``< n_fluid``).
 
-    The skin adapts to the flow: a list that served a single step (the fastest particle
-    moves more than half the skin per step: at Courant 0.2 it moves 0.2 l0, more than
-    half the default 0.3 l0) is rebuilt with a skin ``GROW`` times wider, up to
-    ``MAX_FACTOR`` times the case's; one that served ``SHRINK_AFTER`` steps or more is
-    rebuilt with a narrower one, down to the case's.  The pairs within the radii, and so
-    the results, do not depend on the skin (the extra pairs carry zero weights).
-    Measured on the developed 1.5 mm dam break (t = 0.5 s, stabilised), where the fixed
-    0.3 l0 list was rebuilt at every step, three alternated rounds: 181-192 ms per step
-    with the skin widening to 0.45 l0, 187-193 to 0.6 l0, 201-214 fixed; from rest,
-    where lists last many steps, a fixed 0.5 l0 was 8 % slower than 0.3.
+    The skin adapts to the flow: a list that served ``GROW_IF_SERVED`` steps or fewer is
+    rebuilt with a skin ``GROW`` times wider, up to ``MAX_FACTOR`` times the case's; one
+    that served ``SHRINK_AFTER`` steps or more is rebuilt with a narrower one, down to
+    the case's.  The pairs within the radii, and so the results, do not depend on the
+    skin or on when the list is rebuilt (the extra pairs carry zero weights, and the
+    list is sorted).  Measured on the developed 1.5 mm dam break (t = 0.5 s,
+    stabilised), where the fixed 0.3 l0 list was rebuilt at every step, three
+    alternated rounds: 181-192 ms per step with the skin widening to 0.45 l0, 187-193 to
+    0.6 l0, 201-214 fixed; from rest, where lists last many steps, a fixed 0.5 l0 was 8 %
+    slower than 0.3.
+
+    The relative test (:meth:`_relative_shift_below_skin`, 2026-12-22): at Courant 0.2
+    the fastest particle moves 0.2 l0 a step, so the plain test rebuilt a 0.45 l0 list
+    every other step, though the fast particles (a surge, a run-up jet) move with their
+    neighbours and only the walls see them pass.  The list now holds until some
+    particle has moved by the whole skin: with a 0.45 l0 skin, three steps at 0.2 l0, and
+    the skin widens while lists serve two steps or fewer (one, with the plain test).
+    Measured on the 1 m dam break (``dambreak-koshizuka-oka-1m``, stabilised, 60 steps
+    from the state at t = 0.8 s, its run-up jet at up to 15 m/s; two alternated rounds,
+    one process each): 20 searches against 31, the neighbour phase 29.4-31.5 against
+    40.3-40.5 ms a step, the step 181.8-197.2 against 197.5-207.4 ms; the same pressures,
+    iterations and hierarchy builds.
     :meth:`invalidate` (checkpoints) returns to the case's skin, so that a resumed run
     repeats the uninterrupted one."""
 
     GROW, SHRINK_AFTER, MAX_FACTOR = 1.5, 8, 1.5
+    GROW_IF_SERVED = 2
 
     def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray,
                  tail_from: int | None = None):
@@ -163,18 +178,63 @@ class NeighbourList:
     def _adapt_skin(self) -> None:
         if self.reference is None:
             return
-        if self.served <= 1:
+        if self.served <= self.GROW_IF_SERVED:
             self.skin = min(self.skin * self.GROW, self.MAX_FACTOR * self.base_skin)
         elif self.served >= self.SHRINK_AFTER:
             self.skin = max(self.skin / self.GROW, self.base_skin)
+
+    def _relative_shift_below_skin(self, positions: np.ndarray, shift: np.ndarray) -> bool:
+        """Whether every two fluid particles now within the radius have moved by less
+        than the skin relative to each other since the search (``shift``: each
+        particle's displacement since then).  With that, and no particle moved by a
+        skin (the walls are fixed in the tank frame), every pair now within the radius
+        is in the list: a pair left out was more than ``radius + skin`` apart.
+
+        Such pairs lie in the same or adjacent cells of side ``radius`` (at the current
+        positions), so the bound is the largest extent of the displacements of the
+        particles in two adjacent cells (a box per cell, the union's diagonal).  A jet
+        that moves as a whole keeps its list while its displacement stays below the
+        skin, where the plain test (no particle moved by half the skin) rebuilds it
+        after half of that."""
+        dim = positions.shape[1]
+        origin = positions.min(axis=0)
+        cell = np.floor((positions - origin) / self.radius).astype(np.int64)
+        shape = cell.max(axis=0) + 1
+        flat = np.ravel_multi_index(tuple(cell.T), tuple(shape))
+        order = np.argsort(flat, kind="stable")
+        flat = flat[order]
+        starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
+        # each occupied cell's box of displacements; empty cells +inf / -inf
+        low = np.full((int(np.prod(shape)), dim), np.inf)
+        high = np.full((int(np.prod(shape)), dim), -np.inf)
+        ordered = shift[order]
+        low[flat[starts]] = np.minimum.reduceat(ordered, starts, axis=0)
+        high[flat[starts]] = np.maximum.reduceat(ordered, starts, axis=0)
+        low = low.reshape(*shape, dim)
+        high = high.reshape(*shape, dim)
+        limit = self.skin ** 2
+        # each cell with itself and with the half of its neighbours that comes after it
+        offsets = [o for o in np.ndindex(*(3,) * dim) if tuple(np.array(o) - 1) >= (0,) * dim]
+        for offset in offsets:
+            o = np.array(offset) - 1
+            a = tuple(slice(max(-k, 0), s - max(k, 0)) for k, s in zip(o, shape))
+            b = tuple(slice(max(k, 0), s - max(-k, 0)) for k, s in zip(o, shape))
+            extent = np.maximum(high[a], high[b])
+            extent -= np.minimum(low[a], low[b])
+            np.maximum(extent, 0.0, out=extent)      # pairs of empty cells
+            if np.einsum("...d,...d->...", extent, extent).max(initial=0.0) >= limit:
+                return False
+        return True
 
     def update(self, fluid_tank_frame: np.ndarray) -> bool:
         """Rebuild when needed; ``fluid_tank_frame`` are the fluid positions in the tank
         frame (distances are the same in every rigidly moving frame, and the walls are
         fixed in this one).  Returns True if rebuilt."""
         if self.reference is not None:
-            moved = np.einsum("nd,nd->n", fluid_tank_frame - self.reference, fluid_tank_frame - self.reference)
-            if moved.max(initial=0.0) < (0.5 * self.skin) ** 2:
+            shift = fluid_tank_frame - self.reference
+            moved = np.einsum("nd,nd->n", shift, shift).max(initial=0.0)
+            if moved < (0.5 * self.skin) ** 2 or (
+                    moved < self.skin ** 2 and self._relative_shift_below_skin(fluid_tank_frame, shift)):
                 self.served += 1
                 return False
         self._adapt_skin()

@@ -188,10 +188,18 @@ def test_correction_matrix_is_identity_inside_a_3d_lattice():
     np.testing.assert_allclose(inv[inner], np.broadcast_to(np.eye(3), inv[inner].shape), atol=1e-12)
 
 
+def _listed_pairs_hold_every_pair_within(nl, points, walls, radius):
+    from scipy.spatial import cKDTree  # noqa: PLC0415
+    listed = set(zip(nl.i.tolist(), nl.j.tolist()))
+    truth = cKDTree(points).query_pairs(radius)
+    cross = cKDTree(points).sparse_distance_matrix(cKDTree(walls), radius, output_type="ndarray")
+    truth |= {(int(a), int(b) + len(points)) for a, b in zip(cross["i"], cross["j"])}
+    return truth <= listed
+
+
 def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
-    """The skin grows while lists serve one step, returns to the case's on slow motion and
-    at invalidate(), and the list always holds every pair within the radius."""
-    from scipy.spatial import cKDTree
+    """The skin grows while lists serve two steps or fewer, returns to the case's on slow
+    motion and at invalidate(), and the list always holds every pair within the radius."""
     from mps.neighbours import NeighbourList
     rng = np.random.default_rng(3)
     points = rng.uniform(0, 20, size=(400, 2))
@@ -200,29 +208,63 @@ def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
 
     def check(p):
         nl.update(p)
-        listed = set(zip(nl.i.tolist(), nl.j.tolist()))
-        truth = cKDTree(p).query_pairs(4.01)
-        cross = cKDTree(p).sparse_distance_matrix(cKDTree(walls), 4.01, output_type="ndarray")
-        truth |= {(int(a), int(b) + len(p)) for a, b in zip(cross["i"], cross["j"])}
-        assert truth <= listed   # every pair within the radius is a candidate
+        assert _listed_pairs_hold_every_pair_within(nl, p, walls, 4.01)
 
-    # each step moves one particle by 0.2 in x, more than half the skin: lists serve one
-    # step until the skin has widened (0.45: then they serve two)
+    # each step moves one particle by 0.2 in x: at skin 0.3 a list serves two steps (0.2
+    # relative to its neighbours, below the skin; 0.4 is not), so the skin widens (0.45:
+    # then lists serve three)
     for k in range(4):
         points[0, 0] += 0.2
         check(points)
     assert nl.skin == pytest.approx(0.45)          # widened once, capped at 1.5 x 0.3
-    for k in range(14):                            # slow: the next list serves 12 steps
+    for k in range(14):                            # slow: the list serves on
         points[1, 0] += 0.02
         check(points)
-    assert nl.skin == pytest.approx(0.3)
-    points[0, 0] += 0.2
+    assert nl.served == 16 and nl.skin == pytest.approx(0.45)
+    points[0, 0] += 0.3                            # 0.5 from its place at the search
     check(points)
-    points[0, 0] += 0.2
-    check(points)
+    assert nl.served == 1 and nl.skin == pytest.approx(0.3)
+    for k in range(3):
+        points[0, 0] += 0.2
+        check(points)
     assert nl.skin > 0.3
     nl.invalidate()
     assert nl.skin == 0.3
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_verlet_list_keeps_every_pair_and_serves_coherent_motion_longer(dim, monkeypatch):
+    """The list is kept while no particle has moved by the skin and no two particles
+    now within the radius have moved by the skin relative to each other
+    (NeighbourList._relative_shift_below_skin); the plain test (no particle moved by
+    half the skin) is the fallback.  Under motions as a whole, random, sheared and
+    smooth, every pair within the radius is listed at every step, with fewer searches
+    than the plain test makes (fixed skin)."""
+    from mps.neighbours import NeighbourList
+    builds = {}
+    for relative in (True, False):
+        if not relative:
+            monkeypatch.setattr(NeighbourList, "_relative_shift_below_skin", lambda self, p, s: False)
+        rng = np.random.default_rng(1)
+        points = rng.uniform(0, 8, size=(300, dim))
+        walls = rng.uniform(0, 8, size=(40, dim))
+        walls[:, 0] = -0.5
+        nl = NeighbourList(len(points), radius=2.0, skin=0.6, rigid_tank=walls)
+        nl.GROW = 1.0       # a fixed skin, so that the two tests' searches compare
+        for step in range(160):
+            mode = step // 40
+            if mode == 0:
+                points += np.eye(dim)[0] * 0.1                       # as a whole
+            elif mode == 1:
+                points += rng.normal(0, 0.05, size=points.shape)     # random
+            elif mode == 2:
+                points[points[:, 0] > 4] += 0.06                     # sheared
+            else:
+                points += 0.1 * np.sin(points[:, ::-1])              # a smooth field
+            nl.update(points)
+            assert _listed_pairs_hold_every_pair_within(nl, points, walls, 2.0), (relative, step)
+        builds[relative] = nl.builds
+    assert builds[True] < 0.85 * builds[False], builds
 
 
 @pytest.mark.parametrize("chunk", [1 << 18, 7])
