@@ -434,16 +434,6 @@ def sparsified(matrix, drop: float):
 SPARSIFY_CHUNK = 1 << 18
 
 
-def _segment_max(values: np.ndarray, indptr: np.ndarray) -> np.ndarray:
-    """The largest of ``values[indptr[k]:indptr[k + 1]]`` for each ``k`` (0 where the
-    segment is empty)."""
-    out = np.zeros(len(indptr) - 1)
-    full = np.flatnonzero(indptr[1:] > indptr[:-1])
-    if len(full):
-        out[full] = np.maximum.reduceat(values, indptr[:-1][full])
-    return out
-
-
 def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     """:func:`sparsified` of the full matrix that ``matrix`` stands for, computed from
     its half without forming the full matrix (which, built for it, set the step's peak
@@ -468,24 +458,14 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     indptr, cols, data = upper.indptr, upper.indices, upper.data
     blocks = _row_blocks(indptr, SPARSIFY_CHUNK) if upper.nnz else []
 
-    # the largest off-diagonal magnitude of every full row: its half-row's (a segment
-    # of the block) and its column's (the block transposed by SciPy's counting sort, a
-    # copy of the block alone), without np.maximum.at, whose fast path NumPy 2.4 takes
-    # only for the canonical float64 dtype object (values unpickled from a captured
-    # system took 26 ms a call against 1.3-2.3 ms).  Measured 2026-12-22 on a live
-    # matrix of the developed 1 m dam break (21,604 rows, 467,561 half entries, one
-    # process, best of 5, two rounds), with the removed values counted as weights
-    # below (no masked copies): 38.5 and 35.9 against 39.8 and 37.4 ms a call, hierarchy
-    # builds 74.2 and 67.6 against 75.3 and 69.2 ms, the result bit for bit the same
+    # the largest off-diagonal magnitude of every full row: its half-row and its column
     row_max = np.zeros(n)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
         magnitude = np.abs(data[a:b])
-        np.maximum(row_max[r0:r1], _segment_max(magnitude, indptr[r0:r1 + 1] - a), out=row_max[r0:r1])
-        by_column = sp.csr_matrix((magnitude, cols[a:b], indptr[r0:r1 + 1] - a), shape=(r1 - r0, n)).tocsc()
+        np.maximum.at(row_max, _block_rows(indptr, r0, r1), magnitude)
+        np.maximum.at(row_max, cols[a:b], magnitude)
         del magnitude
-        np.maximum(row_max, _segment_max(by_column.data, by_column.indptr), out=row_max)
-        del by_column
     weak = np.empty(upper.nnz, dtype=bool)
     strong = np.zeros(n, dtype=np.int64)
     for r0, r1 in blocks:
@@ -526,23 +506,14 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
         rows, c, v = _block_rows(indptr, r0, r1), cols[a:b], data[a:b]
         in_row = kept(a, b, rows)
         in_col = kept(a, b, c) if any_whole else in_row
-        # the removed values as weights (the kept ones weigh 0: the same sums, without
-        # the masked copies), the kept entries per row from a running count
-        removed = np.where(in_row, 0.0, v)
-        extra[r0:r1] += np.bincount(rows - r0, removed, minlength=r1 - r0)
+        out = ~in_row
+        extra[:] += np.bincount(rows[out], v[out], minlength=n)
         if any_whole:
-            removed = np.where(in_col, 0.0, v)
-        extra[:] += np.bincount(c, removed, minlength=n)
-        del removed
-        local = indptr[r0:r1 + 1] - a
-
-        def per_row(mask):
-            running = np.zeros(b - a + 1, dtype=np.int64)
-            np.cumsum(mask, out=running[1:])
-            return running[local[1:]] - running[local[:-1]]
-
-        upper_count[r0:r1] = per_row(in_row)
-        source_count[r0:r1] = per_row(in_col) if any_whole else upper_count[r0:r1]
+            out = ~in_col
+        extra[:] += np.bincount(c[out], v[out], minlength=n)
+        upper_count[r0:r1] = np.bincount(rows[in_row] - r0, minlength=r1 - r0)
+        source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0) if any_whole \
+            else upper_count[r0:r1]
         lower_count[:] += np.bincount(c[in_col], minlength=n)
 
     for r0, r1 in blocks:
