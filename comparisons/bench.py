@@ -395,6 +395,9 @@ def add_arguments(parser) -> None:
                              "chaotic: the table gives their mean error and range)")
     parser.add_argument("--vof-resolutions", type=lambda s: [float(v) for v in s.split(",") if v], default=None,
                         help="VOF cell sizes for --vs-error (default 0.02,0.01,0.005; empty: no VOF)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="--vs-error: 2 runs the VOF runs beside the MPS runs (each run's wall time is then "
+                             "measured with the other on the machine's other core; default 1, one run at a time)")
 
 
 def _method_and_case(target: list[str]) -> tuple[str, str]:
@@ -431,6 +434,8 @@ def check_arguments(args) -> None:
         raise CaseError("--rounds", args.rounds, "a positive number of rounds")
     if args.duration <= 0:
         raise CaseError("--duration", args.duration, "a positive simulated time in s")
+    if args.jobs < 1:
+        raise CaseError("--jobs", args.jobs, "1 or more")
     if args.simulate is not None and args.simulate <= 0:
         raise CaseError("--simulate", args.simulate, "a positive simulated time in s")
     if args.simulate is not None and (args.method not in ("mps", "all") or args.vs_error):
@@ -480,7 +485,7 @@ def main(args) -> int:
         from comparisons.speed_error import vs_error  # noqa: PLC0415
         case = args.case
         vs_error(case, *resolutions(args), args.duration if args.duration != 0.2 else None, Path(args.out), args.set,
-                          realisations=args.realisations)
+                          realisations=args.realisations, jobs=args.jobs)
         print((Path(args.out) / "speed_vs_error.md").read_text())
         print(f"written: {Path(args.out) / 'speed_vs_error.png'}")
         return 0

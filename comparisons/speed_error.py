@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from comparisons.beside import run_beside
 from slosh.case import load_case
 from slosh.cli import load_method
 from slosh.errors import NumericalFailure
@@ -28,14 +29,14 @@ from slosh.results import atomic_write_bytes, load_run, write_json
 log = logging.getLogger(__name__)
 
 
-def _run(case_name: str, method: str, overrides: list[str], out: Path):
+def _run(case_name: str, method: str, overrides: list[str], out: Path, stop=None):
     case = load_case(case_name, overrides)
     if (out / "run.json").exists():
         old = json.loads((out / "run.json").read_text())
         if old.get("status") == "complete" and old.get("case") == case.to_dict():
             return load_run(out)
     try:
-        load_method(method)(case, out)
+        load_method(method)(case, out, **({"stop": stop} if stop is not None else {}))
     except NumericalFailure as exc:
         # a run that breaks is a finding of the study, not the end of it: its manifest
         # says failed and where, and the scoring leaves it out of the error axis
@@ -168,21 +169,37 @@ def ensemble_rows(rows: list[dict]) -> list[dict]:
 
 
 def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, out: Path, overrides=(),
-             realisations: int = 1) -> dict:
+             realisations: int = 1, jobs: int = 1) -> dict:
     """The study; ``realisations`` MPS runs per spacing (:func:`realisation_overrides`),
-    scored one by one and summarised by :func:`ensemble_rows`."""
+    scored one by one and summarised by :func:`ensemble_rows`.  ``jobs`` 2 or more: the
+    VOF runs, whose work is interFoam's process, run beside the MPS runs
+    (:mod:`comparisons.beside`), and each run's wall time is measured with the other
+    method on the machine's other core."""
+    from slosh.errors import CaseError  # noqa: PLC0415
     if realisations < 1:
-        from slosh.errors import CaseError  # noqa: PLC0415
         raise CaseError("--realisations", realisations, "must be >= 1")
+    if jobs < 1:
+        raise CaseError("--jobs", jobs, "1 or more")
     out.mkdir(parents=True, exist_ok=True)
     base = list(overrides) + ["run.frame_interval=0"] + ([f"run.duration={duration}"] if duration else [])
-    runs = [_run(case_name, "mps", base + [f"mps.spacing={s}"] + realisation_overrides(case_name, base, k),
-                 out / (f"mps-{s:g}" if k == 0 else f"mps-{s:g}-r{k}"))
-            for s in mps_spacings for k in range(realisations)]
+
+    def mps_runs():
+        return [_run(case_name, "mps", base + [f"mps.spacing={s}"] + realisation_overrides(case_name, base, k),
+                     out / (f"mps-{s:g}" if k == 0 else f"mps-{s:g}-r{k}"))
+                for s in mps_spacings for k in range(realisations)]
+    vof_jobs = []
     if vof_cells and shutil.which("interFoam"):
-        runs += [_run(case_name, "vof", base + [f"vof.cell_size={c}"], out / f"vof-{c:g}") for c in vof_cells]
+        vof_jobs = [lambda stop, c=c: _run(case_name, "vof", base + [f"vof.cell_size={c}"], out / f"vof-{c:g}", stop)
+                    for c in vof_cells]
     elif vof_cells:
         log.warning("interFoam not found: VOF left out of the speed-against-error study")
+    beside_runs = jobs >= 2 and bool(vof_jobs) and bool(mps_spacings)
+    if beside_runs:
+        vof_runs, runs = run_beside(vof_jobs, mps_runs)
+    else:
+        runs = mps_runs()
+        vof_runs = [job(None) for job in vof_jobs]
+    runs += vof_runs
     complete = [r for r in runs if r.manifest.get("status") == "complete"]
     rows = score_runs(case_name, complete) if complete else []
     for run in runs:
@@ -195,9 +212,12 @@ def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, ou
         row["pareto"] = front
     plot(rows, out / "speed_vs_error.png", f"{case_name}: wall time against error")
     result = {"case": case_name, "duration_s": duration, "realisations": realisations, "rows": rows,
-              "runs": runs_scored}
+              "runs": runs_scored, "vof_beside_mps": beside_runs}
     write_json(out / "speed_vs_error.json", result)
     lines = [f"# Speed against error: {case_name}", "", f"error: {rows[0]['error_name'] if rows else ''}", ""]
+    if beside_runs:
+        lines += ["The VOF runs ran beside the MPS runs (--jobs 2): each wall time was measured with the other "
+                  "method on the machine's other core.", ""]
     if realisations > 1:
         lines += [f"MPS: {realisations} realisations per spacing, differing by round-off only (the steps at which "
                   "the fluid is re-sorted); error = the mean of theirs (the expected error of one run), wall time "

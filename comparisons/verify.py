@@ -29,7 +29,7 @@ from slosh.errors import SloshError
 from slosh.progress import make_progress
 from slosh.results import MANIFEST, write_json
 
-from . import compare, report, tables
+from . import beside, compare, report, tables
 
 log = logging.getLogger("slosh.verify")
 
@@ -79,6 +79,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a case key for every method, e.g. --set mps.spacing=0.01 (repeatable)")
     parser.add_argument("--np", type=int, default=None, help="processes for the VOF run")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="2 or more: the VOF run beside the in-process methods (default: 2 where the "
+                             "cores outnumber the VOF run's processes, else 1)")
     parser.add_argument("--report-only", action="store_true", help="rebuild the report from DIR without running")
     parser.add_argument("--no-pyvista", action="store_true", help="draw snapshots with matplotlib only")
 
@@ -128,8 +131,11 @@ def existing_run(case, run_dir: Path) -> str:
     return manifest.get("status") if manifest.get("status") in ("complete", "failed") else "partial"
 
 
-def run_method(case, method: str, run_dir: Path, n_processes: int | None = None) -> tuple[str, float]:
-    """Run (or reuse, or resume) one method; returns what was done and the seconds it took."""
+def run_method(case, method: str, run_dir: Path, n_processes: int | None = None, stop=None,
+               show_progress: bool = True) -> tuple[str, float]:
+    """Run (or reuse, or resume) one method; returns what was done and the seconds it took.
+    ``stop``: the VOF run's stop event (:mod:`comparisons.beside`); ``show_progress``
+    False for a run beside another, whose bar would overwrite the other's."""
     state = existing_run(case, run_dir)
     if state == "complete":
         return "reused the complete run", 0.0
@@ -137,8 +143,11 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None)
         return f"kept the failed run (delete {run_dir} to try again)", 0.0
     run_case = slosh_cli.load_method(method)
     options = {"n_processes": n_processes} if (method == "vof" and n_processes) else {}
+    if stop is not None:
+        options["stop"] = stop
     started = time.perf_counter()
-    run_case(case, run_dir, resume=state == "partial", progress=make_progress(case.run.duration), **options)
+    progress = make_progress(case.run.duration) if show_progress else None
+    run_case(case, run_dir, resume=state == "partial", progress=progress, **options)
     return ("resumed and completed" if state == "partial" else "ran"), time.perf_counter() - started
 
 
@@ -163,8 +172,7 @@ def main(args) -> int:
         old = out / report.NOTES
         notes = json.loads(old.read_text()) if old.exists() else notes
     else:
-        for method in methods:
-            notes["methods"][method] = _one_method(case, method, out, args.np)
+        notes["methods"] = run_methods(case, methods, out, args.np, args.jobs)
         write_json(out / report.NOTES, _merged_notes(out / report.NOTES, notes))
     scores = report.build_report(out, case, prefer_pyvista=not args.no_pyvista)
     print()
@@ -187,14 +195,43 @@ def _merged_notes(path: Path, notes: dict) -> dict:
     return {**notes, "methods": {**old.get("methods", {}), **notes["methods"]}}
 
 
-def _one_method(case, method: str, out: Path, n_processes) -> str:
+def run_methods(case, methods, out: Path, n_processes=None, jobs: int | None = None) -> dict:
+    """Run each method into ``out/<method>``; the notes of each, by method.  With
+    ``jobs`` of 2 or more (default: 2 where the cores outnumber the VOF run's processes) the VOF run,
+    whose work is interFoam's process, runs beside the others (:mod:`comparisons.beside`),
+    and each method's note says so: its wall time was then measured with the other
+    method on the machine's other core."""
+    vof_processes = int(n_processes or case.vof.n_processes)
+    jobs = (2 if beside.cores() > vof_processes else 1) if jobs is None else jobs
+    if jobs < 1:
+        raise SloshError(f"--jobs: {jobs}; allowed: 1 or more")
+    outside = [m for m in methods if m == "vof" and support(case, m)[0]]
+    inside = [m for m in methods if m not in outside]
+    if jobs < 2 or not outside or not inside:
+        return {m: _one_method(case, m, out, n_processes) for m in methods}
+    done, rest = beside.run_beside(
+        [lambda stop, m=m: _one_method(case, m, out, n_processes, stop=stop) for m in outside],
+        lambda: [_one_method(case, m, out, n_processes) for m in inside])
+    notes = dict(zip(outside, done)) | dict(zip(inside, rest))
+    ran = {m for m in methods if notes[m].startswith(("ran", "resumed"))}
+    for group, others in ((outside, inside), (inside, outside)):
+        others = [m for m in others if m in ran]
+        for m in group:
+            if m in ran and others:
+                notes[m] += "; run beside " + ", ".join(others)
+    return {m: notes[m] for m in methods}
+
+
+def _one_method(case, method: str, out: Path, n_processes, stop=None) -> str:
     ok, why = support(case, method)
     if not ok:
         print(f"{method}: {why}")
         return why
-    print(f"{method}: {why} -> {out / method}", flush=True)
+    print(f"{method}: {why} -> {out / method}" + (" (beside the other methods)" if stop is not None else ""),
+          flush=True)
     try:
-        done, seconds = run_method(case, method, out / method, n_processes)
+        done, seconds = run_method(case, method, out / method, n_processes, stop=stop,
+                                   show_progress=stop is None)
     except SloshError as exc:
         print(f"{method}: failed: {exc}", file=sys.stderr)
         return f"failed: {exc}"

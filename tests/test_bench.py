@@ -1,7 +1,12 @@
 """The benchmarks run and write their figures (speed itself is never asserted)."""
 import json
+import os
+import shutil
+
+import pytest
 
 from slosh.cli import main
+from slosh.errors import CaseError
 
 
 def test_bench_mps_writes_its_figures(tmp_path, capsys):
@@ -129,6 +134,24 @@ def test_vs_error_keeps_a_failed_run_as_a_row(tmp_path):
     (row,) = result["rows"]
     assert row["status"].startswith("failed") and row["error"] != row["error"] and not row["pareto"]
     assert "failed" in (tmp_path / "speed_vs_error.md").read_text()
+
+
+@pytest.mark.openfoam
+@pytest.mark.skipif(shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
+                    reason="OpenFOAM's interFoam is not on PATH")
+def test_vs_error_runs_vof_beside_mps_with_the_same_scores(tmp_path):
+    from comparisons.speed_error import vs_error
+    # --jobs 2 changes when the runs run, not what they compute: the MPS solver and a
+    # one-process interFoam are deterministic, so every run's error is the same to the bit
+    args = ("hydrostatic", [0.0125], [0.025], 0.1)
+    apart = vs_error(*args, tmp_path / "apart")
+    beside = vs_error(*args, tmp_path / "beside", jobs=2)
+    assert not apart["vof_beside_mps"] and beside["vof_beside_mps"]
+    assert [(r["method"], r["error"]) for r in beside["runs"]] == [(r["method"], r["error"]) for r in apart["runs"]]
+    assert [r["method"] for r in beside["runs"]] == ["mps", "vof"]
+    assert "ran beside the MPS runs" in (tmp_path / "beside" / "speed_vs_error.md").read_text()
+    with pytest.raises(CaseError, match="--jobs"):
+        vs_error(*args, tmp_path / "none", jobs=0)
 
 
 def test_bench_ablation_runs_every_configuration(tmp_path):

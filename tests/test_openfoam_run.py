@@ -223,6 +223,22 @@ def test_collapse_and_crash_raise_numerical_failure_and_keep_results(tmp_path):
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "failed"
 
 
+def test_a_set_stop_event_ends_the_run_as_an_interrupt_does(tmp_path):
+    # slosh verify's VOF run beside the MPS one (comparisons.beside) is stopped so when
+    # the MPS run is interrupted: interFoam ends, and the manifest says interrupted
+    import threading
+    stop = threading.Event()
+    case = load_case("thesis-roll-2d", ["run.duration=5", "vof.cell_size=0.025"])
+    timer = threading.Timer(3.0, stop.set)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        run_case(case, tmp_path, stop=stop)
+    timer.cancel()
+    manifest = json.loads((tmp_path / "run.json").read_text())
+    assert manifest["status"] == "failed" and manifest["error"] == "interrupted"
+    assert manifest["wall_time_s"] < 60      # the 5 s of roll take minutes at this mesh
+
+
 def test_bench_vof_writes_cells_steps_and_exponent(tmp_path):
     code = main(["bench", "vof", "hydrostatic", "--resolutions", "0.02,0.0125", "--duration", "0.02",
                  "--out", str(tmp_path)])

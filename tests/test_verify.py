@@ -11,6 +11,7 @@ import math
 import re
 import shutil
 import subprocess
+import threading
 from pathlib import Path
 
 import meshio
@@ -19,6 +20,7 @@ import pytest
 
 from comparisons import verify
 from slosh import cli
+from slosh.errors import SloshError
 from slosh.motion import TankMotion
 from slosh.results import write_json, write_table
 
@@ -96,7 +98,7 @@ def fake_methods(monkeypatch):
 
 def test_verify_runs_scores_and_reports_then_reuses(tmp_path, fake_methods, capsys):
     out = tmp_path / "v"
-    assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS]) == 0
+    assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--jobs", "1"]) == 0
     printed = capsys.readouterr().out
     assert calls == ["mps", "vof"]  # linear: not a small amplitude (epsilon = 0.34)
     assert "linear: not applicable: amplitude too large" in printed
@@ -133,6 +135,52 @@ def test_verify_runs_scores_and_reports_then_reuses(tmp_path, fake_methods, caps
     assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--methods", "mps", "--set", "mps.spacing=0.01"]) == 0
     assert calls == ["mps"]
     assert "Not shown (runs of another setup of the case): " + str(out / "vof") in (out / "report.md").read_text()
+
+
+def test_vof_runs_beside_the_in_process_methods(tmp_path, fake_methods, monkeypatch, capsys):
+    # each stand-in waits until the other has started: one after the other, the first
+    # would time out (10 s) and the test fail; side by side each sees the other running
+    started = {m: threading.Event() for m in ("mps", "vof")}
+    seen = {}
+
+    def meeting(name, other):
+        def run_case(case, out, resume=False, progress=None, **options):
+            started[name].set()
+            seen[name] = started[other].wait(10.0)
+            seen[name + " stop"] = "stop" in options
+            return FAKES[name](case, out, resume, progress)
+        return run_case
+    methods = {"mps": meeting("mps", "vof"), "vof": meeting("vof", "mps")}
+    monkeypatch.setattr(cli, "load_method", lambda name: methods[name])
+    out = tmp_path / "v"
+    assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--jobs", "2", "--no-pyvista"]) == 0
+    assert seen == {"mps": True, "vof": True, "mps stop": False, "vof stop": True}
+    notes = json.loads((out / "verify.json").read_text())["methods"]
+    assert notes["mps"].startswith("ran") and notes["mps"].endswith("; run beside vof")
+    assert notes["vof"].endswith("; run beside mps")
+    assert "vof: " in capsys.readouterr().out and "run beside mps" in (out / "report.md").read_text()
+    # the scores are those of the runs one after the other (the first test's)
+    scores = json.loads((out / "scores.json").read_text())
+    assert scores["methods"]["vof"]["probes"]["sensor1"]["relative_error"]["first"][0] == pytest.approx(0.1, abs=0.032)
+
+
+def test_an_interrupt_of_the_in_process_method_stops_the_vof_run(tmp_path, fake_methods, monkeypatch):
+    stopped = threading.Event()
+
+    def vof(case, out, resume=False, progress=None, stop=None, **options):
+        assert stop.wait(10.0)   # an interFoam run polling its stop event
+        stopped.set()
+        raise KeyboardInterrupt("stopped")
+
+    def mps(case, out, resume=False, progress=None, **options):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "load_method", lambda name: {"mps": mps, "vof": vof}[name])
+    from slosh.case import load_case
+    with pytest.raises(KeyboardInterrupt):
+        verify.run_methods(load_case(CASE, ["run.duration=1"]), ["mps", "vof"], tmp_path, jobs=2)
+    assert stopped.is_set()
+    with pytest.raises(SloshError, match="--jobs: 0; allowed: 1 or more"):
+        verify.run_methods(load_case(CASE), ["mps", "vof"], tmp_path, jobs=0)
 
 
 def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, monkeypatch, capsys):

@@ -38,8 +38,13 @@ COLLAPSE_STEPS = 20
 POLL_S = 0.5
 
 
-def run_case(case, out, resume: bool = False, progress=None, n_processes: int | None = None, **options) -> dict:
-    """Run the VOF counterpart of ``case`` into the run directory ``out``; return the manifest."""
+def run_case(case, out, resume: bool = False, progress=None, n_processes: int | None = None, stop=None,
+             **options) -> dict:
+    """Run the VOF counterpart of ``case`` into the run directory ``out``; return the manifest.
+
+    ``stop``: a :class:`threading.Event` (:mod:`comparisons.beside`); once it is set,
+    interFoam is stopped at the next poll of its log and the run ends as an interrupt
+    does (``KeyboardInterrupt``, the manifest saying ``interrupted``)."""
     if options:
         raise TypeError(f"run_case: unknown options {sorted(options)} for the VOF method")
     for program in ("blockMesh", "setFields", "interFoam"):
@@ -64,7 +69,7 @@ def run_case(case, out, resume: bool = False, progress=None, n_processes: int | 
     manifest = _manifest(layout, n, "running", started)
     write_json(out / MANIFEST, manifest)
     try:
-        _solve(layout, n, progress, solver_time)
+        _solve(layout, n, progress, solver_time, stop)
     except BaseException as exc:
         manifest = _finish(layout, out, n, "failed", started, solver_time[0])
         manifest["error"] = str(exc) if not isinstance(exc, KeyboardInterrupt) else "interrupted"
@@ -147,7 +152,7 @@ def _reopen(case, out: Path, foam: Path, n: int) -> Layout:
 
 
 # ------------------------------------------------------------------ solving
-def _solve(layout: Layout, n: int, progress, solver_time: list[float]) -> None:
+def _solve(layout: Layout, n: int, progress, solver_time: list[float], stop=None) -> None:
     """Run interFoam, following its log; ``solver_time[0]`` accumulates its wall time."""
     foam = layout.foam_dir
     k = 0
@@ -158,6 +163,8 @@ def _solve(layout: Layout, n: int, progress, solver_time: list[float]) -> None:
     cmd = tools.command("interFoam", foam, [], n)
     log.info("running %s (log %s)", " ".join(cmd), logfile)
     min_dt, duration = layout.case.vof.min_dt, layout.case.run.duration
+    if stop is not None and stop.is_set():
+        raise KeyboardInterrupt("stopped before interFoam started: the runs beside this one were interrupted")
     state, low = LogState(), 0
     with open(logfile, "w") as fh, open(logfile, errors="replace") as reader:
         proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=tools.environment(n, foam), cwd=foam)
@@ -179,6 +186,8 @@ def _solve(layout: Layout, n: int, progress, solver_time: list[float]) -> None:
                 solver_time[0] = base + time.perf_counter() - t0
                 if rc is not None:
                     break
+                if stop is not None and stop.is_set():
+                    raise KeyboardInterrupt("stopped: the runs beside this one were interrupted")
                 time.sleep(POLL_S)
         except BaseException:
             _stop(proc)
