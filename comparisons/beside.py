@@ -5,7 +5,11 @@ interFoam, and its Python side only writes the case, polls the solver's log ever
 ``comparisons.openfoam.runner.POLL_S`` and reads the results.  On a machine of two or
 more cores the two kinds can run at the same time in one process: the VOF runs in a
 background thread, in order, while the caller runs the rest.  ``slosh verify`` and
-``slosh bench --vs-error`` do so when ``--jobs`` is 2 or more.
+``slosh bench --vs-error`` do so when ``--jobs`` is 2 or more.  Measured 2026-12-22 on
+the 2-core machine (the README's main job, `slosh verify spheric10-lateral-water --quick
+--set mps.scheme=stabilised`, one after the other): 142.7 s with the VOF run beside the
+MPS run against 206.8 s one after the other, the MPS run 63.0 against 62.6 s and the
+VOF run 136.4 against 137.9 s, the scores the same to every printed digit.
 
 Each background job receives a :class:`threading.Event`; a job that runs a child
 process stops it when the event is set (the VOF runner's ``stop`` option).  The event
