@@ -183,6 +183,21 @@ def test_an_interrupt_of_the_in_process_method_stops_the_vof_run(tmp_path, fake_
         verify.run_methods(load_case(CASE), ["mps", "vof"], tmp_path, jobs=0)
 
 
+def test_run_beside_orders_results_and_raises_a_background_failure_after_the_foreground():
+    from comparisons.beside import run_beside
+    order = []
+    results, value = run_beside([lambda stop: order.append("b1") or 1, lambda stop: order.append("b2") or 2],
+                                lambda: order.append("f") or "f")
+    assert results == [1, 2] and value == "f" and order.index("b1") < order.index("b2")
+
+    def broken(stop):
+        raise ValueError("background broke")
+    done = []
+    with pytest.raises(ValueError, match="background broke"):
+        run_beside([broken, lambda stop: done.append("never")], lambda: done.append("foreground"))
+    assert done == ["foreground"]   # the foreground finished; the job after the broken one never ran
+
+
 def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, monkeypatch, capsys):
     monkeypatch.setattr(verify.shutil, "which", lambda program: None)
     out = tmp_path / "v"
