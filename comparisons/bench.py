@@ -396,8 +396,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--vof-resolutions", type=lambda s: [float(v) for v in s.split(",") if v], default=None,
                         help="VOF cell sizes for --vs-error (default 0.02,0.01,0.005; empty: no VOF)")
     parser.add_argument("--jobs", type=int, default=1,
-                        help="--vs-error: 2 runs the VOF runs beside the MPS runs (each run's wall time is then "
-                             "measured with the other on the machine's other core; default 1, one run at a time)")
+                        help="--vs-error: 2 runs the VOF runs beside the MPS runs; variants: checks at a time "
+                             "(each run's wall time is then measured with another on the machine's other core; "
+                             "default 1, one run at a time)")
 
 
 def _method_and_case(target: list[str]) -> tuple[str, str]:
@@ -468,7 +469,7 @@ def main(args) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         duration = args.duration if args.duration != 0.2 else 1.0
-        rows = variants_matrix.run_matrix(out, duration, base=args.set)
+        rows = variants_matrix.run_matrix(out, duration, base=args.set, jobs=args.jobs)
         print(variants_matrix.markdown(rows, duration, base=args.set))
         return 0
     if args.method == "ablation":

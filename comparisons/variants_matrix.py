@@ -19,6 +19,7 @@ import math
 import multiprocessing as mp
 import time
 from pathlib import Path
+from queue import Empty
 
 import numpy as np
 
@@ -103,23 +104,46 @@ def _sloshing(overrides, queue):
     queue.put({"period": abs(error), "period_signed": error, "decay_time_s": fit["decay_time_s"]})
 
 
-def _in_child(target, *args) -> dict:
+def _checked(target, *args) -> None:
+    """In the child: run one check; a variant that fails puts why."""
+    try:
+        target(*args)
+    except Exception as exc:  # noqa: BLE001  (the variant failed: record why)
+        args[-1].put({"error": f"{type(exc).__name__}: {exc}"})
+
+
+def _in_children(calls, jobs: int = 1, done=None) -> list[dict]:
+    """Run each ``(target, args)`` in a forked child, ``jobs`` at a time; their results in
+    order, each with its ``wall_s`` (from its child's start).  ``done(k, result)`` is
+    called as each one finishes.  A child that dies without a result (a crash of the
+    interpreter) is recorded as an error."""
     ctx = mp.get_context("fork")
-    queue = ctx.Queue()
-    t0 = time.perf_counter()
-
-    def wrapped(*a):
-        try:
-            target(*a)
-        except Exception as exc:  # the variant failed: record why
-            a[-1].put({"error": f"{type(exc).__name__}: {exc}"})
-
-    proc = ctx.Process(target=wrapped, args=(*args, queue))
-    proc.start()
-    result = queue.get()
-    proc.join()
-    result["wall_s"] = time.perf_counter() - t0
-    return result
+    results: list[dict | None] = [None] * len(calls)
+    pending, running = list(enumerate(calls)), {}
+    while pending or running:
+        while pending and len(running) < jobs:
+            k, (target, args) = pending.pop(0)
+            queue = ctx.Queue()
+            proc = ctx.Process(target=_checked, args=(target, *args, queue))
+            proc.start()
+            running[k] = (proc, queue, time.perf_counter())
+        for k, (proc, queue, t0) in list(running.items()):
+            try:
+                result = queue.get(timeout=0.05)
+            except Empty:
+                if proc.is_alive():
+                    continue
+                try:   # it may have put its result just before it ended
+                    result = queue.get(timeout=0.2)
+                except Empty:
+                    result = {"error": f"the check's process ended with exit code {proc.exitcode} and no result"}
+            proc.join()
+            result["wall_s"] = time.perf_counter() - t0
+            results[k] = result
+            del running[k]
+            if done is not None:
+                done(k, result)
+    return results
 
 
 def base_settings(base=()) -> dict:
@@ -142,22 +166,44 @@ def variant_list(base=()) -> list[tuple[str, str]]:
     return out
 
 
-def run_matrix(out: Path, still_duration: float = 1.0, base=()) -> list[dict]:
+def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -> list[dict]:
+    """The matrix; ``jobs`` checks at a time, each in its own process (``--jobs``: on 2
+    cores, 2 halve the matrix's time, and each check's wall time is then measured with
+    another check on the other core).  ``variants.json`` is rewritten as each variant's
+    three checks are done, so an interrupted matrix keeps its finished rows."""
     from mps.variants import REGISTRIES, required_settings  # noqa: PLC0415
+    if jobs < 1:
+        from slosh.errors import CaseError  # noqa: PLC0415
+        raise CaseError("--jobs", jobs, "1 or more")
     base = list(base)
-    rows = []
+    variants, calls = [], []
     for key, name in variant_list(base):
         value = name if name in ("true", "false") else repr(name)
         overrides = base + ([] if key == "base" else [f"mps.{key}={value}"])
         if key in REGISTRIES:
             overrides += [f"mps.{k}={v!r}" for k, v in required_settings(key, name).items()]
-        still = _in_child(_still, overrides, still_duration)
-        front = _in_child(_front, overrides)
-        sloshing = _in_child(_sloshing, overrides)
-        rows.append({"variant": key if key == "base" else f"{key} = {name}", "still": still, "dambreak": front,
-                     "sloshing": sloshing})
-        write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
-                                           "base": base, "rows": rows})
+        variants.append(key if key == "base" else f"{key} = {name}")
+        calls += [(_still, (overrides, still_duration)), (_front, (overrides,)), (_sloshing, (overrides,))]
+    found: dict[int, dict] = {}
+
+    def rows_done() -> list[dict]:
+        rows = []
+        for v, variant in enumerate(variants):
+            if not all(3 * v + c in found for c in range(3)):
+                break
+            rows.append({"variant": variant, "still": found[3 * v], "dambreak": found[3 * v + 1],
+                         "sloshing": found[3 * v + 2]})
+        return rows
+
+    def done(k: int, result: dict) -> None:
+        found[k] = result
+        if all(3 * (k // 3) + c in found for c in range(3)):   # this variant's row is complete
+            write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
+                                               "base": base, "jobs": jobs, "rows": rows_done()})
+    _in_children(calls, jobs, done)
+    rows = rows_done()
+    write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
+                                       "base": base, "jobs": jobs, "rows": rows})
     atomic_write_bytes(out / "variants.md", markdown(rows, still_duration, base).encode())
     return rows
 

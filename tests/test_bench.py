@@ -75,6 +75,41 @@ def test_variant_matrix_runs_and_reports_failures(tmp_path, monkeypatch):
     assert "5.0 % pass" in text and "4.0 % FAIL" in text and "fails: CaseError" in text and "3 of 40 FAIL" in text
 
 
+def test_variant_checks_run_jobs_at_a_time_in_order(tmp_path, monkeypatch):
+    import os as os_
+    import time
+    from comparisons import variants_matrix as vm
+
+    def slow(value, queue):
+        start = time.time()
+        time.sleep(0.5)
+        queue.put({"value": value, "start": start, "end": time.time()})
+
+    def crash(queue):
+        os_._exit(3)   # the interpreter dies without a result
+    results = vm._in_children([(slow, (1,)), (slow, (2,)), (crash, ()), (slow, (3,))], jobs=2)
+    assert [r.get("value") for r in results] == [1, 2, None, 3]
+    assert "exit code 3" in results[2]["error"]
+    # two at a time: the first two ran at once (one at a time, one would start after the
+    # other ended), and the fourth only after one of them had ended
+    first, second, fourth = results[0], results[1], results[3]
+    assert max(first["start"], second["start"]) < min(first["end"], second["end"])
+    assert fourth["start"] >= min(first["end"], second["end"])
+    assert all(r["wall_s"] >= 0.5 for r in (first, second, fourth))
+    # the matrix itself with 2 jobs: the same rows as one at a time
+    monkeypatch.setattr(vm, "variant_list", lambda base=(): [("base", ""), ("weight", "x")])
+    monkeypatch.setattr(vm, "_front", lambda overrides, queue: queue.put({"front": 0.05, "unloaded_steps": 3,
+                                                                          "steps": 40}))
+    monkeypatch.setattr(vm, "_sloshing", lambda overrides, queue: queue.put({"period": 0.04}))
+    monkeypatch.setattr(vm, "_still", lambda overrides, duration, queue: queue.put({"pressure": 0.01, "speed": 0.5}))
+    one = vm.run_matrix(tmp_path / "one", still_duration=0.02)
+    two = vm.run_matrix(tmp_path / "two", still_duration=0.02, jobs=2)
+    strip = lambda rows: [{k: ({kk: vv for kk, vv in v.items() if kk != "wall_s"} if isinstance(v, dict) else v)
+                           for k, v in row.items()} for row in rows]
+    assert strip(one) == strip(two) and [r["variant"] for r in two] == ["base", "weight = x"]
+    assert json.loads((tmp_path / "two" / "variants.json").read_text())["jobs"] == 2
+
+
 def test_variant_matrix_sloshing_check_measures_the_period():
     import multiprocessing as mp
     from comparisons import variants_matrix as vm
