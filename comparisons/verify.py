@@ -155,6 +155,8 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None,
 def main(args) -> int:
     if getattr(args, "verbose", 0) < 2:  # finite-element assembly logs every matrix at INFO
         logging.getLogger("skfem").setLevel(logging.WARNING)
+    if args.jobs is not None and args.jobs < 1:
+        raise SloshError(f"--jobs: {args.jobs}; allowed: 1 or more")
     # the quick settings depend on the scheme, which --set may choose
     base = load_case(args.case, list(args.set))
     overrides = [f"{k}={v}" for k, v in quick_overrides(base).items()] if args.quick else []

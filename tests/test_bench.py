@@ -223,6 +223,9 @@ def test_bench_refuses_a_bad_resolution_before_any_run(tmp_path, capsys):
     assert not (tmp_path / "b").exists()
     code = main(["bench", "mps", "hydrostatic", "--steps", "0", "--out", str(tmp_path / "b")])
     assert code != 0 and "--steps" in capsys.readouterr().err
+    code = main(["bench", "--vs-error", "hydrostatic", "--jobs", "0", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert code != 0 and "--jobs" in err and "1 or more" in err and not (tmp_path / "b").exists()
 
 
 def test_bench_rounds_keep_each_resolutions_fastest(tmp_path):

@@ -181,6 +181,8 @@ def test_an_interrupt_of_the_in_process_method_stops_the_vof_run(tmp_path, fake_
     assert stopped.is_set()
     with pytest.raises(SloshError, match="--jobs: 0; allowed: 1 or more"):
         verify.run_methods(load_case(CASE), ["mps", "vof"], tmp_path, jobs=0)
+    assert cli.main(["verify", CASE, "--jobs", "0", "--out", str(tmp_path / "refused")]) != 0
+    assert not (tmp_path / "refused").exists()   # refused before any work
 
 
 def test_run_beside_orders_results_and_raises_a_background_failure_after_the_foreground():
