@@ -120,6 +120,17 @@ def _in_children(calls, jobs: int = 1, done=None) -> list[dict]:
     ctx = mp.get_context("fork")
     results: list[dict | None] = [None] * len(calls)
     pending, running = list(enumerate(calls)), {}
+    try:
+        _schedule(ctx, pending, running, results, jobs, done)
+    except BaseException:   # an interrupt: the checks still running must not outlive it
+        for proc, _, _ in running.values():
+            proc.terminate()
+            proc.join()
+        raise
+    return results
+
+
+def _schedule(ctx, pending, running, results, jobs, done) -> None:
     while pending or running:
         while pending and len(running) < jobs:
             k, (target, args) = pending.pop(0)
@@ -143,7 +154,6 @@ def _in_children(calls, jobs: int = 1, done=None) -> list[dict]:
             del running[k]
             if done is not None:
                 done(k, result)
-    return results
 
 
 def base_settings(base=()) -> dict:

@@ -110,6 +110,29 @@ def test_variant_checks_run_jobs_at_a_time_in_order(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "two" / "variants.json").read_text())["jobs"] == 2
 
 
+def test_an_interrupt_of_the_variant_matrix_stops_its_running_checks(tmp_path):
+    import os as os_
+    import time
+    from comparisons import variants_matrix as vm
+    pid_file = tmp_path / "pid"
+
+    def long(queue):
+        pid_file.write_text(str(os_.getpid()))
+        time.sleep(60)
+        queue.put({})
+
+    def quick(queue):
+        time.sleep(0.5)
+        queue.put({"ok": 1})
+
+    def interrupted(k, result):
+        raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        vm._in_children([(long, ()), (quick, ())], jobs=2, done=interrupted)
+    with pytest.raises(ProcessLookupError):   # terminated and reaped, not left for 60 s
+        os_.kill(int(pid_file.read_text()), 0)
+
+
 def test_variant_matrix_sloshing_check_measures_the_period():
     import multiprocessing as mp
     from comparisons import variants_matrix as vm
