@@ -210,10 +210,8 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
         if all(3 * (k // 3) + c in found for c in range(3)):   # this variant's row is complete
             write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
                                                "base": base, "jobs": jobs, "rows": rows_done()})
-    _in_children(calls, jobs, done)
+    _in_children(calls, jobs, done)   # the last row's completion wrote variants.json whole
     rows = rows_done()
-    write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
-                                       "base": base, "jobs": jobs, "rows": rows})
     atomic_write_bytes(out / "variants.md", markdown(rows, still_duration, base).encode())
     return rows
 

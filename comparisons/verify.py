@@ -131,11 +131,11 @@ def existing_run(case, run_dir: Path) -> str:
     return manifest.get("status") if manifest.get("status") in ("complete", "failed") else "partial"
 
 
-def run_method(case, method: str, run_dir: Path, n_processes: int | None = None, stop=None,
-               show_progress: bool = True) -> tuple[str, float]:
+def run_method(case, method: str, run_dir: Path, n_processes: int | None = None,
+               stop=None) -> tuple[str, float]:
     """Run (or reuse, or resume) one method; returns what was done and the seconds it took.
-    ``stop``: the VOF run's stop event (:mod:`comparisons.beside`); ``show_progress``
-    False for a run beside another, whose bar would overwrite the other's."""
+    ``stop``: the stop event of a VOF run beside the others (:mod:`comparisons.beside`),
+    which shows no progress bar: it would overwrite the other run's."""
     state = existing_run(case, run_dir)
     if state == "complete":
         return "reused the complete run", 0.0
@@ -146,7 +146,7 @@ def run_method(case, method: str, run_dir: Path, n_processes: int | None = None,
     if stop is not None:
         options["stop"] = stop
     started = time.perf_counter()
-    progress = make_progress(case.run.duration) if show_progress else None
+    progress = make_progress(case.run.duration) if stop is None else None
     run_case(case, run_dir, resume=state == "partial", progress=progress, **options)
     return ("resumed and completed" if state == "partial" else "ran"), time.perf_counter() - started
 
@@ -232,8 +232,7 @@ def _one_method(case, method: str, out: Path, n_processes, stop=None) -> str:
     print(f"{method}: {why} -> {out / method}" + (" (beside the other methods)" if stop is not None else ""),
           flush=True)
     try:
-        done, seconds = run_method(case, method, out / method, n_processes, stop=stop,
-                                   show_progress=stop is None)
+        done, seconds = run_method(case, method, out / method, n_processes, stop=stop)
     except SloshError as exc:
         print(f"{method}: failed: {exc}", file=sys.stderr)
         return f"failed: {exc}"
