@@ -125,13 +125,14 @@ class NeighbourList:
     The skin adapts to the flow: a list that served ``GROW_IF_SERVED`` steps or fewer is
     rebuilt with a skin ``GROW`` times wider, up to ``MAX_FACTOR`` times the case's; one
     that served ``SHRINK_AFTER`` steps or more is rebuilt with a narrower one, down to
-    the case's.  The pairs within the radii, and so the results, do not depend on the
-    skin or on when the list is rebuilt (the extra pairs carry zero weights, and the
-    list is sorted).  Measured on the developed 1.5 mm dam break (t = 0.5 s,
-    stabilised), where the fixed 0.3 l0 list was rebuilt at every step, three
-    alternated rounds: 181-192 ms per step with the skin widening to 0.45 l0, 187-193 to
-    0.6 l0, 201-214 fixed; from rest, where lists last many steps, a fixed 0.5 l0 was 8 %
-    slower than 0.3.
+    the case's.  The pairs within the radii do not depend on the skin or on when the
+    list is rebuilt (the extra pairs carry zero weights, and the list is sorted), and
+    the results agree to round-off: the same bit for bit over tens of steps, but the
+    extra zero entries can move a last bit somewhere (measured: skinless lists, below).
+    Measured on the developed 1.5 mm dam break (t = 0.5 s, stabilised), where the fixed
+    0.3 l0 list was rebuilt at every step, three alternated rounds: 181-192 ms per step
+    with the skin widening to 0.45 l0, 187-193 to 0.6 l0, 201-214 fixed; from rest,
+    where lists last many steps, a fixed 0.5 l0 was 8 % slower than 0.3.
 
     The relative test (:meth:`_relative_shift_below_skin`, 2026-12-22): at Courant 0.2
     the fastest particle moves 0.2 l0 a step, so the plain test rebuilt a 0.45 l0 list
@@ -149,6 +150,26 @@ class NeighbourList:
 
     GROW, SHRINK_AFTER, MAX_FACTOR = 1.5, 8, 1.5
     GROW_IF_SERVED = 2
+    # Skinless lists: when two lists in a row at the widest skin served a single step
+    # each, the skin only adds pairs to a list that is rebuilt at every step anyway, so
+    # the next lists are built without one (every pair within the radius, nothing
+    # more) and rebuilt at every step; after SKINLESS_BUILDS of them a list at the
+    # widest skin is tried again, and one more single-step list sends the search back
+    # to skinless lists.  Measured 2026-12-22 on the 1 m dam break with
+    # mps.courant_advection = 0.6 (40 steps from its state at t = 0.8 s, where a
+    # particle moves up to 0.6 l0 a step and the 0.45 l0 list serves one step; two
+    # rounds side by side, one process each): 261.8 and 250.9 against 295.1 and
+    # 267.7 ms a step with mps.verlet_skin = 0 (neighbours 53.7 and 51.5 against
+    # 70.1 and 65.3 ms; the Laplacian and the assembly gather 20 % fewer pairs), and
+    # this rule 303.3 and 265.7 against 350.7 and 298.0 ms, the same states after 45
+    # steps.  Over the whole second (slosh run, the two side by side): 669.5 against
+    # 701.9 s, 287.3 against 291.7 ms a step (neighbours 49.8 against 55.8 ms), 754 of
+    # 1,484 searches skinless; the probe history was the same bit for bit to t =
+    # 0.6655 s, where the step differed by 6e-11 of itself, and the splash then
+    # followed another round-off realisation (2,330 against 2,406 steps).  At the
+    # shipped Courant 0.2 lists there serve three steps: the rule did not engage in
+    # the 45 steps from t = 0.8 s.
+    SKINLESS_AFTER, SKINLESS_BUILDS = 2, 8
 
     def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray,
                  tail_from: int | None = None):
@@ -169,17 +190,36 @@ class NeighbourList:
         self.reference = None
         self.builds = 0
         self.served = 0   # steps the current list has served
+        self.single_step_lists = 0   # lists in a row at the widest skin that served one step
+        self.skinless_left = 0       # skinless builds before the widest skin is tried again
+        self.skinless_builds = 0
 
     def invalidate(self) -> None:
         self.reference = None
         self.skin = self.base_skin
         self.served = 0
+        self.single_step_lists = self.skinless_left = 0
 
     def _adapt_skin(self) -> None:
-        if self.reference is None:
+        if self.reference is None or self.base_skin == 0:
             return
+        widest = self.MAX_FACTOR * self.base_skin
+        if self.skinless_left:
+            self.skinless_left -= 1
+            if self.skinless_left == 0:
+                self.skin = widest
+                # a single step more at the widest skin returns to skinless lists
+                self.single_step_lists = self.SKINLESS_AFTER - 1
+            return
+        if self.skin >= widest and self.served <= 1:
+            self.single_step_lists += 1
+            if self.single_step_lists >= self.SKINLESS_AFTER:
+                self.skin, self.skinless_left, self.single_step_lists = 0.0, self.SKINLESS_BUILDS, 0
+                return
+        else:
+            self.single_step_lists = 0
         if self.served <= self.GROW_IF_SERVED:
-            self.skin = min(self.skin * self.GROW, self.MAX_FACTOR * self.base_skin)
+            self.skin = min(self.skin * self.GROW, widest)
         elif self.served >= self.SHRINK_AFTER:
             self.skin = max(self.skin / self.GROW, self.base_skin)
 
@@ -279,6 +319,7 @@ class NeighbourList:
         del key
         self.reference = fluid_tank_frame.copy()
         self.builds += 1
+        self.skinless_builds += self.skin == 0
         return True
 
 

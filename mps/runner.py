@@ -172,17 +172,19 @@ class MpsRun:
             "solver": {"pressure_solver": self.case.mps.pressure_solver, "tolerance": self.case.mps.solver_tolerance,
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
                        "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {self.case.mps.verlet_skin} l0 "
-                                           "(widened up to 1.5 times that while lists serve one step)",
+                                           "(widened up to 1.5 times that while lists serve two steps or fewer; "
+                                           "none while lists at the widest serve one step)",
                        "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
                                           f"{self.case.mps.preconditioner_reuse} steps")
                        if self.case.mps.pressure_solver in ("amg-cg", "amg-bicgstab") else None,
-                       "neighbour_builds": s.neighbours.builds, "preconditioner_builds": s.solver_rebuilds,
+                       "neighbour_builds": s.neighbours.builds, "neighbour_builds_skinless": s.neighbours.skinless_builds,
+                       "preconditioner_builds": s.solver_rebuilds,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        # first-order-consistent only: unknown rows that kept the standard model
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),
                        "wall_reflections": s.wall_reflections,
-                       "time_step": "fixed" if self.case.mps.dt > 0 else f"adaptive, Courant {self.case.mps.courant}"},
+                       "time_step": "fixed" if self.case.mps.dt > 0 else self._time_step_rule()},
             "steps": s.step_count, "simulated_time_s": s.t,
             "interior_number_density": dict(rec.density, definition=(
                 "mean n*/n0 of the fluid particles with no free-surface particle within the small radius, each "
@@ -199,6 +201,12 @@ class MpsRun:
             "outputs": {"probes": PROBES, "gauges": GAUGES, "frames": "frames.pvd",
                         "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)"}},
         }
+
+    def _time_step_rule(self) -> str:
+        m = self.case.mps
+        if m.courant_advection:
+            return f"adaptive, Courant {m.courant_advection} on the flow's speed, {m.courant} on sqrt(g h)"
+        return f"adaptive, Courant {m.courant}"
 
     def save(self) -> None:
         t0 = time.perf_counter()

@@ -176,12 +176,15 @@ class MpsSolver:
         return self.motion.to_tank(self.position[:self.n_fluid], self.t if t is None else t)
 
     def time_step(self) -> float:
-        """Courant-limited step ``C l0 / max(|u|, wall speed, sqrt(g h))``, capped at dt_max."""
+        """Courant-limited step ``min(C_a l0 / max(|u|, wall speed), C l0 / sqrt(g h))``,
+        capped at dt_max and the viscous limit; ``C_a`` is ``mps.courant_advection``, or
+        ``mps.courant`` when that is 0 (the default)."""
         if self.cfg.dt > 0:
             return self.cfg.dt
         u = math.sqrt(float(np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid]).max(initial=0)))
-        scale = max(u, self.wall_speed, math.sqrt(self.case.liquid.gravity * self.case.depth))
-        dt = self.cfg.courant * self.l0 / scale
+        advection = self.cfg.courant_advection or self.cfg.courant
+        dt = min(advection * self.l0 / max(u, self.wall_speed, 1e-300),
+                 self.cfg.courant * self.l0 / math.sqrt(self.case.liquid.gravity * self.case.depth))
         viscous = 0.25 * self.l0**2 / self.nu / self.dim
         return min(dt, viscous, self.cfg.dt_max)
 

@@ -61,8 +61,26 @@ def neighbour_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray
 
 
 def combined_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
-    """``combined`` or ``neighbour-count``: a surface particle by either test."""
-    return combined(n, n_fluid, asym, count, is_wall, params, ref) | _few_neighbours(count, is_wall, params, ref)
+    """``combined`` or ``neighbour-count``: a surface particle by either test.
+
+    With ``count_asymmetry`` > 0 the count test applies only where the kernel is
+    one-sided, ``|F| > count_asymmetry |F0|`` (the suite's own restriction, not a
+    published one): a thin sheet's compressed particle has its neighbours on one
+    side, while a particle deep in the liquid with a neighbour or two too few (a
+    disordered, slightly expanded neighbourhood) has a symmetric kernel.  Measured on
+    the 1 m dam break at t = 0.3 s (stabilised, 2026-12-22): of the 18 particles the
+    count test alone called free surface, the 14 within 2 l0 of a ``combined`` surface
+    particle had |F| / |F0| 0.54 in the median, the 4 deeper ones 0.03-0.06 (interior
+    particles: 0.064 at the 99th percentile).  Such a particle gets P = 0 under a
+    column of liquid, and the hydrostatic pressure around it moves its neighbours by
+    about C^2 l0 a step (C the Courant number on sqrt(g h)): with the count test
+    everywhere that geometry diverges at Courant 0.3, without it it does not
+    (docs/performance.md)."""
+    few = _few_neighbours(count, is_wall, params, ref)
+    if params.count_asymmetry > 0:
+        k = np.flatnonzero(few)   # the asymmetry of the count test's candidates only
+        few[k] = np.linalg.norm(asym[k], axis=1) > params.count_asymmetry * ref.f0
+    return combined(n, n_fluid, asym, count, is_wall, params, ref) | few
 
 
 def _few_neighbours(count, is_wall, params, ref) -> np.ndarray:

@@ -156,10 +156,12 @@ class MpsConfig:
     beta: float = 0.97
     beta_low: float = 0.8
     beta_count: float = 0.85
+    count_asymmetry: float = 0.0
     alpha_ratio: float = 0.9
     re_number_density: float = 2.1
     re_laplacian: float = 4.01
     courant: float = 0.1
+    courant_advection: float = 0.0
     dt: float = 0.0
     dt_max: float = 1.0e-3
     collision: bool = True
@@ -626,8 +628,8 @@ def _validate_mps(case: Case) -> None:
     if smallest / m.spacing < 8:
         raise CaseError("mps.spacing", m.spacing, f"too coarse: the liquid depth {smallest:g} m needs at least 8 "
                         f"particles, i.e. spacing <= {smallest / 8:.4g} m")
-    checks = {"gamma": (0.0, 1.0), "beta": (0.5, 1.0), "beta_low": (0.3, 1.0), "beta_count": (0.3, 1.0), "alpha_ratio": (0.1, 2.0),
-              "courant": (0.0, 1.0), "collision_distance": (0.0, 1.0), "wall_collision_distance": (0.0, 1.0), "collision_restitution": (0.0, 1.0)}
+    checks = {"gamma": (0.0, 1.0), "beta": (0.5, 1.0), "beta_low": (0.3, 1.0), "beta_count": (0.3, 1.0), "count_asymmetry": (0.0, 1.0), "alpha_ratio": (0.1, 2.0),
+              "courant": (0.0, 1.0), "courant_advection": (0.0, 1.0), "collision_distance": (0.0, 1.0), "wall_collision_distance": (0.0, 1.0), "collision_restitution": (0.0, 1.0)}
     for key, (lo, hi) in checks.items():
         v = getattr(m, key)
         if not lo <= v <= hi:

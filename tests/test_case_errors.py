@@ -101,3 +101,12 @@ def test_run_longer_than_the_motion_table(tmp_path):
     table.write_text("t,roll\n0,0\n0.1,0.01\n0.2,0.02\n0.3,0.0\n")
     # the tank would stop dead at the table's end: refused before any work
     refused(["motion.kind='table'", f"motion.file='{table}'", "run.duration=0.5"], r"run\.duration", r"covers 0 to 0\.3 s")
+
+
+@pytest.mark.parametrize("value", ["-0.1", "1.5"])
+def test_courant_advection_outside_range(value):
+    refused([f"mps.courant_advection={value}"], r"mps\.courant_advection", r"\[0\.0, 1\.0\]")
+
+
+def test_count_asymmetry_outside_range():
+    refused(["mps.count_asymmetry=1.5"], r"mps\.count_asymmetry", r"\[0\.0, 1\.0\]")

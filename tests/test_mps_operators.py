@@ -232,6 +232,51 @@ def test_verlet_skin_widens_in_fast_flow_and_keeps_every_pair():
     assert nl.skin == 0.3
 
 
+def test_verlet_list_goes_skinless_while_lists_serve_one_step():
+    """Two lists in a row at the widest skin (0.45) that serve one step each send the
+    search to lists without a skin (every pair within the radius, nothing more), one
+    per step for SKINLESS_BUILDS builds; then the widest skin is tried again and one more
+    single-step list returns to skinless lists, while a list that serves on keeps its
+    skin.  Every list holds every pair within the radius, and a skinless one no pair
+    beyond it."""
+    from mps.neighbours import NeighbourList
+    rng = np.random.default_rng(4)
+    points = rng.uniform(0, 20, size=(400, 2))
+    walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)])
+    nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls)
+    everything = np.vstack([points, walls])
+
+    def fast_step():
+        points[0, 0] += 0.5                        # past any skin, relative to all
+        nl.update(points)
+        assert _listed_pairs_hold_every_pair_within(nl, points, walls, 4.01)
+        return nl.skin
+
+    skins = [fast_step() for _ in range(4)]
+    # the first list; 0.3 served one step -> 0.45; 0.45 served one -> still 0.45 (one of
+    # two); the second single-step list at 0.45 -> skinless
+    assert skins[:4] == pytest.approx([0.3, 0.45, 0.45, 0.0])
+    builds = nl.builds
+    skins += [fast_step() for _ in range(NeighbourList.SKINLESS_BUILDS)]
+    assert nl.builds == builds + NeighbourList.SKINLESS_BUILDS   # a search every step
+    assert skins[3:3 + NeighbourList.SKINLESS_BUILDS] == [0.0] * NeighbourList.SKINLESS_BUILDS
+    assert nl.skinless_builds == NeighbourList.SKINLESS_BUILDS
+    assert skins[3 + NeighbourList.SKINLESS_BUILDS] == pytest.approx(0.45)   # tried again
+    fast_step()
+    assert nl.skin == 0.0                          # one single-step list sends it back
+    d = np.linalg.norm(everything[nl.j] - everything[nl.i], axis=1)
+    assert d.max() <= 4.01                         # skinless: nothing beyond the radius
+    for _ in range(NeighbourList.SKINLESS_BUILDS):
+        fast_step()
+    assert nl.skin == pytest.approx(0.45)
+    for _ in range(3):                             # slow now: the widest list serves on
+        points[1, 0] += 0.02
+        nl.update(points)
+    assert nl.served == 4 and nl.skin == pytest.approx(0.45)
+    nl.invalidate()
+    assert nl.skin == 0.3
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_verlet_list_keeps_every_pair_and_serves_coherent_motion_longer(dim, monkeypatch):
     """The list is kept while no particle has moved by the skin and no two particles

@@ -626,3 +626,25 @@ def test_amg_reused_hierarchy_that_fails_is_replaced_in_the_same_solve(monkeypat
     _, info, flag = solve()                   # 500 without converging: a new hierarchy, 4 more
     assert builds == [0, 1] and info.rebuilt and info.iterations == 504 and flag == 0
     assert solver.base_iterations == 4 and solver.excess == 0
+
+
+def test_count_asymmetry_keeps_the_count_test_to_one_sided_kernels():
+    """``combined-count`` with ``count_asymmetry`` > 0 calls a particle with too few
+    neighbours free surface only where its kernel is one-sided (|F| above that fraction
+    of F0): two particles at n0 (combined calls both interior), 10 of the lattice's 12
+    neighbours (below 0.85 x 12), one with |F| = 0.05 F0 (a disordered interior), one
+    with 0.5 F0 (a thin sheet's edge).  With 0 (the default) both are surface."""
+    from types import SimpleNamespace
+
+    from mps.surface import combined_count
+    ref = SimpleNamespace(n0=6.0, f0=2.0, count0=12)
+    n = np.full(2, ref.n0)
+    asym = np.array([[0.05 * ref.f0, 0.0], [0.0, 0.5 * ref.f0]])
+    count = np.array([10, 10])
+    is_wall = np.zeros(2, dtype=bool)
+    params = load_case("hydrostatic", ["mps.scheme=stabilised"]).mps
+    assert combined_count(n, n, asym, count, is_wall, params, ref).tolist() == [True, True]
+    params = load_case("hydrostatic", ["mps.scheme=stabilised", "mps.count_asymmetry=0.2"]).mps
+    assert combined_count(n, n, asym, count, is_wall, params, ref).tolist() == [False, True]
+    # a full count is interior whatever its asymmetry below combined's threshold
+    assert combined_count(n, n, asym, np.array([12, 12]), is_wall, params, ref).tolist() == [False, False]
