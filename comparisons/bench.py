@@ -428,6 +428,7 @@ def check_arguments(args) -> None:
     too coarse for the depth, say, is named with its key and value), and the step count
     and duration must be positive."""
     from slosh.case import load_case  # noqa: PLC0415
+    from comparisons.beside import check_jobs  # noqa: PLC0415
     from slosh.errors import CaseError  # noqa: PLC0415
     if args.steps < 1:
         raise CaseError("--steps", args.steps, "a positive number of timed steps")
@@ -435,8 +436,7 @@ def check_arguments(args) -> None:
         raise CaseError("--rounds", args.rounds, "a positive number of rounds")
     if args.duration <= 0:
         raise CaseError("--duration", args.duration, "a positive simulated time in s")
-    if args.jobs < 1:
-        raise CaseError("--jobs", args.jobs, "1 or more")
+    check_jobs(args.jobs)
     if args.simulate is not None and args.simulate <= 0:
         raise CaseError("--simulate", args.simulate, "a positive simulated time in s")
     if args.simulate is not None and (args.method not in ("mps", "all") or args.vs_error):

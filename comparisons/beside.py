@@ -34,6 +34,13 @@ U = TypeVar("U")
 JOIN_S = 0.2
 
 
+def check_jobs(jobs: int) -> None:
+    """Refuse a ``--jobs`` below 1 (runs or checks at a time), before any work."""
+    if jobs < 1:
+        from slosh.errors import CaseError  # noqa: PLC0415
+        raise CaseError("--jobs", jobs, "1 or more")
+
+
 def cores() -> int:
     """The cores this process may run on."""
     try:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.beside import run_beside
+from comparisons.beside import check_jobs, run_beside
 from slosh.case import load_case
 from slosh.cli import load_method
 from slosh.errors import NumericalFailure
@@ -178,8 +178,7 @@ def vs_error(case_name: str, mps_spacings, vof_cells, duration: float | None, ou
     from slosh.errors import CaseError  # noqa: PLC0415
     if realisations < 1:
         raise CaseError("--realisations", realisations, "must be >= 1")
-    if jobs < 1:
-        raise CaseError("--jobs", jobs, "1 or more")
+    check_jobs(jobs)
     out.mkdir(parents=True, exist_ok=True)
     base = list(overrides) + ["run.frame_interval=0"] + ([f"run.duration={duration}"] if duration else [])
 

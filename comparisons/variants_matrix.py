@@ -182,9 +182,8 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
     another check on the other core).  ``variants.json`` is rewritten as each variant's
     three checks are done, so an interrupted matrix keeps its finished rows."""
     from mps.variants import REGISTRIES, required_settings  # noqa: PLC0415
-    if jobs < 1:
-        from slosh.errors import CaseError  # noqa: PLC0415
-        raise CaseError("--jobs", jobs, "1 or more")
+    from comparisons.beside import check_jobs  # noqa: PLC0415
+    check_jobs(jobs)
     base = list(base)
     variants, calls = [], []
     for key, name in variant_list(base):
@@ -196,10 +195,13 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
         calls += [(_still, (overrides, still_duration)), (_front, (overrides,)), (_sloshing, (overrides,))]
     found: dict[int, dict] = {}
 
+    def complete(v: int) -> bool:   # variant v's three checks are done
+        return all(3 * v + c in found for c in range(3))
+
     def rows_done() -> list[dict]:
         rows = []
         for v, variant in enumerate(variants):
-            if not all(3 * v + c in found for c in range(3)):
+            if not complete(v):
                 break
             rows.append({"variant": variant, "still": found[3 * v], "dambreak": found[3 * v + 1],
                          "sloshing": found[3 * v + 2]})
@@ -207,7 +209,7 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
 
     def done(k: int, result: dict) -> None:
         found[k] = result
-        if all(3 * (k // 3) + c in found for c in range(3)):   # this variant's row is complete
+        if complete(k // 3):
             write_json(out / "variants.json", {"thresholds": THRESHOLDS, "still_duration_s": still_duration,
                                                "base": base, "jobs": jobs, "rows": rows_done()})
     _in_children(calls, jobs, done)   # the last row's completion wrote variants.json whole
