@@ -184,6 +184,7 @@ class MpsRun:
                        # first-order-consistent only: unknown rows that kept the standard model
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),
                        "wall_reflections": s.wall_reflections,
+                       "isolated_steps": s.isolated_steps if self.case.mps.courant_isolated else None,
                        "time_step": "fixed" if self.case.mps.dt > 0 else self._time_step_rule()},
             "steps": s.step_count, "simulated_time_s": s.t,
             "interior_number_density": dict(rec.density, definition=(
@@ -204,9 +205,11 @@ class MpsRun:
 
     def _time_step_rule(self) -> str:
         m = self.case.mps
-        if m.courant_advection:
-            return f"adaptive, Courant {m.courant_advection} on the flow's speed, {m.courant} on sqrt(g h)"
-        return f"adaptive, Courant {m.courant}"
+        rule = (f"adaptive, Courant {m.courant_advection} on the flow's speed, {m.courant} on sqrt(g h)"
+                if m.courant_advection else f"adaptive, Courant {m.courant}")
+        if m.courant_isolated:
+            rule += "; particles with none within the Laplacian radius step from their distance to the nearest"
+        return rule
 
     def save(self) -> None:
         t0 = time.perf_counter()

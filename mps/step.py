@@ -21,6 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from slosh.errors import NumericalFailure
 from slosh.motion import TankMotion
@@ -106,6 +107,7 @@ class MpsSolver:
         self.speed_limit = 20 * (math.sqrt(2 * case.liquid.gravity * case.tank.height) + self.wall_speed)
         self.pocket_particles = 0
         self.wall_reflections = 0
+        self.isolated_steps = 0   # steps that mps.courant_isolated lengthened
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
@@ -178,15 +180,58 @@ class MpsSolver:
     def time_step(self) -> float:
         """Courant-limited step ``min(C_a l0 / max(|u|, wall speed), C l0 / sqrt(g h))``,
         capped at dt_max and the viscous limit; ``C_a`` is ``mps.courant_advection``, or
-        ``mps.courant`` when that is 0 (the default)."""
+        ``mps.courant`` when that is 0 (the default).  With ``mps.courant_isolated`` a
+        particle with no other within the Laplacian radius counts with a speed scaled
+        to its distance from the nearest (:meth:`_isolated_speed`)."""
         if self.cfg.dt > 0:
             return self.cfg.dt
         u = math.sqrt(float(np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid]).max(initial=0)))
         advection = self.cfg.courant_advection or self.cfg.courant
-        dt = min(advection * self.l0 / max(u, self.wall_speed, 1e-300),
-                 self.cfg.courant * self.l0 / math.sqrt(self.case.liquid.gravity * self.case.depth))
+        floor = self.cfg.courant * self.l0 / math.sqrt(self.case.liquid.gravity * self.case.depth)
+        dt = min(advection * self.l0 / max(u, self.wall_speed, 1e-300), floor)
+        if self.cfg.courant_isolated and u > self.wall_speed and dt < floor:
+            # only where the flow's speed binds: the isolated particles' speeds, scaled
+            isolated = self._isolated_speed(advection, advection * self.l0 / floor)
+            longer = min(advection * self.l0 / max(isolated, self.wall_speed, 1e-300), floor)
+            self.isolated_steps += longer > dt
+            dt = longer
         viscous = 0.25 * self.l0**2 / self.nu / self.dim
         return min(dt, viscous, self.cfg.dt_max)
+
+    ISOLATED_BLOCK = 64
+
+    def _isolated_speed(self, courant: float, binding: float) -> float:
+        """The fluid's largest speed for the advective limit when particles far from any
+        other take their step from their distance to it (``mps.courant_isolated``).
+
+        The Courant limit keeps a particle from crossing more than ``C l0`` of its
+        neighbourhood in a step.  A droplet with no particle within the Laplacian radius
+        ``re_l`` interacts with nothing: it may move up to ``A = max(C l0, (g - re_s) / 2)``
+        in a step, ``g`` its distance to the nearest particle (fluid, wall or dummy,
+        at r^n), ``re_s`` the small (gradient) radius.  Two such particles closing on each
+        other at ``A`` each, or one at ``A`` and a connected one at ``C l0 <= A``, then
+        still stop outside each other's small radius, and the step after they are within
+        ``re_l`` of each other, and so back under the plain limit.  A droplet counts
+        with the speed ``u C l0 / A``.  Returns the largest of these over the particles
+        faster than ``binding`` (slower ones cannot set the step), taken fastest first
+        in blocks until the next particle is slower than the largest found; the
+        particles' distances come from a k-d tree of all particles, built only when
+        this rule is consulted."""
+        nf = self.n_fluid
+        speed = np.sqrt(np.einsum("nd,nd->n", self.velocity[:nf], self.velocity[:nf]))
+        fast = np.flatnonzero(speed > binding)
+        fast = fast[np.argsort(-speed[fast], kind="stable")]
+        tree = cKDTree(self.position[:self.size])
+        allowed = courant * self.l0
+        found = 0.0
+        for a in range(0, len(fast), self.ISOLATED_BLOCK):
+            block = fast[a:a + self.ISOLATED_BLOCK]
+            if speed[block[0]] <= found:
+                break
+            gap = tree.query(self.position[block], k=2)[0][:, 1]
+            reach = np.where(gap > self.re_l, np.maximum(allowed, 0.5 * (gap - self.re_s)), allowed)
+            found = max(found, float((speed[block] * allowed / reach).max()))
+        return found
 
     def _pairs(self, t: float) -> tuple[Pairs, Pairs, bool]:
         """The Verlet list's pairs (Laplacian weights only), the small-radius subset with

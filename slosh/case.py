@@ -162,6 +162,7 @@ class MpsConfig:
     re_laplacian: float = 4.01
     courant: float = 0.1
     courant_advection: float = 0.0
+    courant_isolated: bool = False
     dt: float = 0.0
     dt_max: float = 1.0e-3
     collision: bool = True
