@@ -185,13 +185,14 @@ class MpsSolver:
         to its distance from the nearest (:meth:`_isolated_speed`)."""
         if self.cfg.dt > 0:
             return self.cfg.dt
-        u = math.sqrt(float(np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid]).max(initial=0)))
+        speed2 = np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid])
+        u = math.sqrt(float(speed2.max(initial=0)))
         advection = self.cfg.courant_advection or self.cfg.courant
         floor = self.cfg.courant * self.l0 / math.sqrt(self.case.liquid.gravity * self.case.depth)
         dt = min(advection * self.l0 / max(u, self.wall_speed, 1e-300), floor)
         if self.cfg.courant_isolated and u > self.wall_speed and dt < floor:
             # only where the flow's speed binds: the isolated particles' speeds, scaled
-            isolated = self._isolated_speed(advection, advection * self.l0 / floor)
+            isolated = self._isolated_speed(speed2, advection, advection * self.l0 / floor)
             longer = min(advection * self.l0 / max(isolated, self.wall_speed, 1e-300), floor)
             self.isolated_steps += longer > dt
             dt = longer
@@ -200,7 +201,7 @@ class MpsSolver:
 
     ISOLATED_BLOCK = 64
 
-    def _isolated_speed(self, courant: float, binding: float) -> float:
+    def _isolated_speed(self, speed2: np.ndarray, courant: float, binding: float) -> float:
         """The fluid's largest speed for the advective limit when particles far from any
         other take their step from their distance to it (``mps.courant_isolated``).
 
@@ -216,9 +217,8 @@ class MpsSolver:
         faster than ``binding`` (slower ones cannot set the step), taken fastest first
         in blocks until the next particle is slower than the largest found; the
         particles' distances come from a k-d tree of all particles, built only when
-        this rule is consulted."""
-        nf = self.n_fluid
-        speed = np.sqrt(np.einsum("nd,nd->n", self.velocity[:nf], self.velocity[:nf]))
+        this rule is consulted.  ``speed2``: the fluid particles' squared speeds."""
+        speed = np.sqrt(speed2)
         fast = np.flatnonzero(speed > binding)
         fast = fast[np.argsort(-speed[fast], kind="stable")]
         tree = cKDTree(self.position[:self.size])

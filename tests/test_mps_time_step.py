@@ -53,7 +53,6 @@ def test_isolated_droplet_takes_its_step_from_its_gap():
     the nearest particle (diagonally below), so it may move (10 - 2.1) l0 / 2 = 3.95 l0 a step and counts as
     5 sqrt(g h) x 0.4 / 3.95; the still liquid then keeps sqrt(g h)'s step.  Without the
     rule the droplet sets the step, 0.4 l0 / (5 sqrt(g h)).  Exact up to round-off."""
-    wave = None
     for on in (False, True):
         s = _solver("mps.courant=0.2", "mps.courant_advection=0.4", f"mps.courant_isolated={str(on).lower()}")
         wave = math.sqrt(s.case.liquid.gravity * s.case.depth)
@@ -62,7 +61,8 @@ def test_isolated_droplet_takes_its_step_from_its_gap():
         gap = np.linalg.norm(others - s.position[top], axis=1).min()
         assert 10 * s.l0 < gap < 10.1 * s.l0   # its old place is empty: the next is diagonal
         if on:
-            assert s._isolated_speed(0.4, 2 * wave) == pytest.approx(5 * wave * 0.4 * s.l0 / (0.5 * (gap - s.re_s)),
+            speed2 = np.einsum("nd,nd->n", s.velocity[:s.n_fluid], s.velocity[:s.n_fluid])
+            assert s._isolated_speed(speed2, 0.4, 2 * wave) == pytest.approx(5 * wave * 0.4 * s.l0 / (0.5 * (gap - s.re_s)),
                                                                      rel=1e-12)
             assert s.time_step() == pytest.approx(0.2 * s.l0 / wave, rel=1e-12)
             assert s.isolated_steps == 1
