@@ -170,20 +170,23 @@ class NeighbourList:
     # shipped Courant 0.2 lists there serve three steps: the rule did not engage in
     # the 45 steps from t = 0.8 s.
     SKINLESS_AFTER, SKINLESS_BUILDS = 2, 8
+    PREFETCH_SKIN = 0.5   # the prefetched lists' skin, in the case's skins (prefetch)
 
     def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray,
-                 tail_from: int | None = None):
+                 tail_from: int | None = None, prefetch: bool = False):
         """``tail_from``: pairs whose second index is at least this (the dummy particles)
         are listed after all the others, each part sorted by i then j; :attr:`n_head`
         is the number of the others.  The Laplacian, which leaves dummies out, then
         takes the head as a view instead of a copy.  The order in which any particle's
         sums over the list accumulate does not change (its pairs with dummies came last
         before too); the pressure matrix's diagonal, summed segment by segment
-        (:func:`mps.pressure.assemble_pattern`), differs by round-off."""
+        (:func:`mps.pressure.assemble_pattern`), differs by round-off.  ``prefetch``:
+        see :meth:`prefetch`."""
         self.n_fluid, self.radius = n_fluid, radius
         self.tail_from = tail_from
         self.n_head = 0
         self.base_skin = self.skin = skin
+        self.list_skin = skin   # the skin of the list in use (self.skin: the next build's)
         # walls never move in the tank frame: their tree is built once
         self.rigid_tree = cKDTree(rigid_tank) if len(rigid_tank) else None
         self.i = self.j = None
@@ -193,12 +196,71 @@ class NeighbourList:
         self.single_step_lists = 0   # lists in a row at the widest skin that served one step
         self.skinless_left = 0       # skinless builds before the widest skin is tried again
         self.skinless_builds = 0
+        self.prefetch_enabled = prefetch and skin > 0
+        self._pending = None     # (future, reference, skin) of a search started ahead
+        self._executor = None
+        self.prefetches = 0      # searches started ahead
+        self.prefetched = 0      # lists taken from them
 
     def invalidate(self) -> None:
         self.reference = None
         self.skin = self.base_skin
         self.served = 0
         self.single_step_lists = self.skinless_left = 0
+        self._discard()
+
+    def _discard(self) -> None:
+        if self._pending is not None:
+            self._pending[0].cancel()
+            self._pending = None
+
+    def _holds(self, positions: np.ndarray, reference: np.ndarray, skin: float) -> bool:
+        """Whether a list searched at ``reference`` with ``skin`` still holds every pair
+        within the radius at ``positions``: no particle has moved by half the skin, or
+        none by the whole skin and no two near ones by it relative to each other."""
+        if reference.shape != positions.shape:
+            return False
+        shift = positions - reference
+        moved = np.einsum("nd,nd->n", shift, shift).max(initial=0.0)
+        return bool(moved < (0.5 * skin) ** 2 or (
+            moved < skin ** 2 and self._relative_shift_below_skin(positions, shift, skin)))
+
+    def prefetch(self, predicted: np.ndarray) -> bool:
+        """Start, in a background thread, the search for the next step at ``predicted``
+        (the fluid's tank-frame positions the next step is expected to search at), with
+        the case's skin, unless the list in use is expected to serve there (no particle
+        predicted to move by half its skin).  :meth:`update` takes that list when the
+        list in use no longer holds and the prefetched one holds at the actual positions
+        (:meth:`_holds`, from the predicted positions as its reference); otherwise it
+        searches as without.  ``cKDTree`` and NumPy's sort release the GIL, so on a
+        second core the search runs beside the step's pressure solve.  Which list a step
+        uses depends on the positions only, never on the thread's timing: runs repeat
+        bit for bit.  Returns True if a search was started.
+
+        Measured 2026-12-22 on the 1 m dam break (``stabilised``, ``courant_advection``
+        0.6, ``count_asymmetry`` 0.2, ``courant`` 0.3), 40 steps from its state at t =
+        0.8 s where lists serve one step, one process at a time on the idle 2-core
+        machine: 180.3 and 159.8 ms a step without (neighbours 46.7 and 41.5 ms),
+        139.3 and 141.0 with a prefetch skin of the case's 0.3 l0 (neighbours 10.5 and
+        10.6 ms, 42 of 43 prefetched lists taken), 133.1 at half of it (9.8 ms, 41 of
+        43; :attr:`PREFETCH_SKIN`), 153.6 at a quarter (13.8 ms, 39 of 43); the same
+        iterations (23.1) in every run.  The solve slows a little beside the thread
+        (memory traffic).  Over the whole second, in docs/performance.md."""
+        if not self.prefetch_enabled:
+            return False
+        self._discard()
+        if self.reference is not None and self.reference.shape == predicted.shape:
+            shift = predicted - self.reference
+            if np.einsum("nd,nd->n", shift, shift).max(initial=0.0) < (0.5 * self.list_skin) ** 2:
+                return False
+        if self._executor is None:
+            from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neighbours")
+        reference = np.array(predicted, dtype=float)
+        skin = self.PREFETCH_SKIN * self.base_skin
+        self._pending = (self._executor.submit(self._search, reference, skin), reference, skin)
+        self.prefetches += 1
+        return True
 
     def _adapt_skin(self) -> None:
         if self.reference is None or self.base_skin == 0:
@@ -223,7 +285,7 @@ class NeighbourList:
         elif self.served >= self.SHRINK_AFTER:
             self.skin = max(self.skin / self.GROW, self.base_skin)
 
-    def _relative_shift_below_skin(self, positions: np.ndarray, shift: np.ndarray) -> bool:
+    def _relative_shift_below_skin(self, positions: np.ndarray, shift: np.ndarray, skin: float) -> bool:
         """Whether every two fluid particles now within the radius have moved by less
         than the skin relative to each other since the search (``shift``: each
         particle's displacement since then).  With that, and no particle moved by a
@@ -252,7 +314,7 @@ class NeighbourList:
         high[flat[starts]] = np.maximum.reduceat(ordered, starts, axis=0)
         low = low.reshape(*shape, dim)
         high = high.reshape(*shape, dim)
-        limit = self.skin ** 2
+        limit = skin ** 2
         # each cell with itself and with the half of its neighbours that comes after it
         offsets = [o for o in np.ndindex(*(3,) * dim) if tuple(np.array(o) - 1) >= (0,) * dim]
         for offset in offsets:
@@ -269,17 +331,35 @@ class NeighbourList:
     def update(self, fluid_tank_frame: np.ndarray) -> bool:
         """Rebuild when needed; ``fluid_tank_frame`` are the fluid positions in the tank
         frame (distances are the same in every rigidly moving frame, and the walls are
-        fixed in this one).  Returns True if rebuilt."""
-        if self.reference is not None:
-            shift = fluid_tank_frame - self.reference
-            moved = np.einsum("nd,nd->n", shift, shift).max(initial=0.0)
-            if moved < (0.5 * self.skin) ** 2 or (
-                    moved < self.skin ** 2 and self._relative_shift_below_skin(fluid_tank_frame, shift)):
-                self.served += 1
-                return False
+        fixed in this one).  Returns True if rebuilt (or a prefetched list taken)."""
+        if self.reference is not None and self._holds(fluid_tank_frame, self.reference, self.list_skin):
+            self.served += 1
+            self._discard()
+            return False
+        if self._pending is not None:
+            future, reference, skin = self._pending
+            self._pending = None
+            if self._holds(fluid_tank_frame, reference, skin):
+                self.i, self.j, self.n_head = future.result()
+                self.reference, self.list_skin = reference, skin
+                self.served = 1
+                self.builds += 1
+                self.prefetched += 1
+                return True
+            future.cancel()
         self._adapt_skin()
         self.served = 1
-        reach = self.radius + self.skin
+        self.i, self.j, self.n_head = self._search(fluid_tank_frame, self.skin)
+        self.reference = fluid_tank_frame.copy()
+        self.list_skin = self.skin
+        self.builds += 1
+        self.skinless_builds += self.skin == 0
+        return True
+
+    def _search(self, fluid_tank_frame: np.ndarray, skin: float):
+        """Every pair within ``radius + skin``: ``(i, j, n_head)``, sorted (see
+        :class:`Pairs`).  Reads nothing that the step changes (the prefetch thread runs it)."""
+        reach = self.radius + skin
         fluid_tree = cKDTree(fluid_tank_frame)
         pairs = fluid_tree.query_pairs(reach, output_type="ndarray")
         if self.rigid_tree is not None:
@@ -301,8 +381,8 @@ class NeighbourList:
             key[tail] += n * n
         del pairs, tail
         key.sort()
-        self.n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
-        key[self.n_head:] -= n * n
+        n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
+        key[n_head:] -= n * n
         # int32 indices (half the list's memory: 18.2 MB on the 0.75 mm dam break, 70 MB
         # at 10 mm in 3D): the step gathers through the list in blocks of 2^16 pairs
         # (pair_lists, the assembly's unknown mask), where int32 is as fast (measured on
@@ -313,14 +393,8 @@ class NeighbourList:
         index = np.int32 if n < 2**31 else np.intp
         i = key // n
         key -= i * n
-        self.i = i.astype(index, copy=False)
-        del i
-        self.j = key.astype(index, copy=False)
-        del key
-        self.reference = fluid_tank_frame.copy()
-        self.builds += 1
-        self.skinless_builds += self.skin == 0
-        return True
+        i = i.astype(index, copy=False)
+        return i, key.astype(index, copy=False), n_head
 
 
 def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):

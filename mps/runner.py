@@ -173,12 +173,18 @@ class MpsRun:
                        "iterations_mean": rec.iterations["sum"] / steps, "iterations_max": rec.iterations["max"],
                        "neighbour_search": f"scipy cKDTree.query_pairs, Verlet skin {self.case.mps.verlet_skin} l0 "
                                            "(widened up to 1.5 times that while lists serve two steps or fewer; "
-                                           "none while lists at the widest serve one step)",
+                                           "none while lists at the widest serve one step)"
+                                           + ("; the next step's search started in a thread at predicted positions "
+                                              "(mps.neighbour_prefetch)" if self.case.mps.neighbour_prefetch else ""),
                        "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
                                           f"{self.case.mps.preconditioner_reuse} steps")
                        if self.case.mps.pressure_solver in ("amg-cg", "amg-bicgstab") else None,
                        "neighbour_builds": s.neighbours.builds, "neighbour_builds_skinless": s.neighbours.skinless_builds,
+                       # mps.neighbour_prefetch: searches started in a thread ahead, and
+                       # the lists taken from them (counted in neighbour_builds too)
+                       "neighbour_prefetches": s.neighbours.prefetches if self.case.mps.neighbour_prefetch else None,
+                       "neighbour_prefetched": s.neighbours.prefetched if self.case.mps.neighbour_prefetch else None,
                        "preconditioner_builds": s.solver_rebuilds,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        # first-order-consistent only: unknown rows that kept the standard model

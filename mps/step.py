@@ -115,7 +115,7 @@ class MpsSolver:
         self.extent = np.array([size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else []))
         self.baffle_boxes = [(b["x"], b["y"]) for b in size.get("baffles", [])]
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank,
-                                        tail_from=self.n_active)
+                                        tail_from=self.n_active, prefetch=cfg.neighbour_prefetch)
         self.timings = defaultdict(float)
         self.reset(0.0)
 
@@ -389,6 +389,14 @@ class MpsSolver:
                 pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l,
                                           pairs.n_head)
             self.timings["operators"] += time.perf_counter() - t0
+        if self.neighbours.prefetch_enabled:
+            # the next step searches at its r* = r^{n+1} + dt' u*: predicted from this
+            # step's r* and u* with this step's dt, without the pressure correction and
+            # the viscosity (NeighbourList.prefetch; the search runs beside the solve)
+            t0 = time.perf_counter()
+            ahead = self.position[:nf] + dt * (self.velocity[:nf] + dt * self.gravity)
+            self.neighbours.prefetch(self.motion.to_tank(ahead, t_new + dt))
+            self.timings["neighbours"] += time.perf_counter() - t0
         pressure, stored, surface, info, unknowns, asymmetry = self.pressure_equation(pairs, small, dt)
         t0 = time.perf_counter()
         grad = self.gradient(small, pressure, self.ref.n0, self.size)[:nf]

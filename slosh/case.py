@@ -178,6 +178,7 @@ class MpsConfig:
     preconditioner_drop: float = 0.25
     preconditioner_reuse: int = 8
     verlet_skin: float = 0.3
+    neighbour_prefetch: bool = False
     reorder_interval: int = 100
 
 

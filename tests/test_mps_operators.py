@@ -277,6 +277,52 @@ def test_verlet_list_goes_skinless_while_lists_serve_one_step():
     assert nl.skin == 0.3
 
 
+def test_prefetched_lists_are_taken_only_where_they_hold_every_pair():
+    """mps.neighbour_prefetch: a search started at predicted positions (the thread) is
+    taken when the list in use no longer holds and the prefetched one does at the actual
+    positions; a prediction that is off by more than its skin is refused and the list
+    searched again.  Every list in use holds every pair within the radius, and the
+    prefetched lists equal a search at their predicted positions, array for array."""
+    from mps.neighbours import NeighbourList
+    rng = np.random.default_rng(5)
+    points = rng.uniform(0, 20, size=(400, 2))
+    walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)])
+    nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls, prefetch=True)
+    skin = NeighbourList.PREFETCH_SKIN * 0.3
+    nl.update(points)
+    velocity = rng.normal(0, 0.4, size=points.shape)   # 0.4 a step: past any skin
+    taken = []
+    for step in range(12):
+        predicted = points + velocity
+        assert nl.prefetch(predicted)       # the list in use will not serve there
+        # the actual step differs from the prediction by a little (a pressure
+        # correction, below the prefetch's half skin), except at steps 4 and 9, where
+        # one particle is off by twice the prefetch's skin
+        points = predicted + rng.uniform(-0.2, 0.2, size=points.shape) * skin
+        if step in (4, 9):
+            points[7] += 2 * skin
+        before = nl.prefetched
+        nl.update(points)
+        taken.append(nl.prefetched > before)
+        assert _listed_pairs_hold_every_pair_within(nl, points, walls, 4.01), step
+        if taken[-1]:
+            i, j, n_head = nl._search(predicted, skin)
+            assert np.array_equal(nl.i, i) and np.array_equal(nl.j, j) and nl.n_head == n_head
+            assert nl.list_skin == skin and np.array_equal(nl.reference, predicted)
+    assert taken == [k not in (4, 9) for k in range(12)], taken
+    assert nl.prefetches == 12 and nl.builds == 1 + 12
+    # a list expected to serve at the predicted positions starts no search
+    assert not nl.prefetch(points + 1e-3 * skin)
+    # invalidate() drops a pending search: the next update searches afresh
+    assert nl.prefetch(points + velocity)
+    nl.invalidate()
+    nl.update(points + velocity)
+    assert nl.prefetched == 10 and nl.list_skin == 0.3
+    # without prefetch (or without a skin) nothing is started
+    assert not NeighbourList(len(points), 4.01, 0.3, walls).prefetch(points)
+    assert not NeighbourList(len(points), 4.01, 0.0, walls, prefetch=True).prefetch(points)
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_verlet_list_keeps_every_pair_and_serves_coherent_motion_longer(dim, monkeypatch):
     """The list is kept while no particle has moved by the skin and no two particles
@@ -289,7 +335,7 @@ def test_verlet_list_keeps_every_pair_and_serves_coherent_motion_longer(dim, mon
     builds = {}
     for relative in (True, False):
         if not relative:
-            monkeypatch.setattr(NeighbourList, "_relative_shift_below_skin", lambda self, p, s: False)
+            monkeypatch.setattr(NeighbourList, "_relative_shift_below_skin", lambda self, p, s, skin: False)
         rng = np.random.default_rng(1)
         points = rng.uniform(0, 8, size=(300, dim))
         walls = rng.uniform(0, 8, size=(40, dim))

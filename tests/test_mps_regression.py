@@ -95,6 +95,36 @@ def test_reordering_the_fluid_keeps_results(scheme):
     assert np.abs(plain.pressure[ids] - sorted_.pressure[:nf]).max() < 1e-3
 
 
+def test_neighbour_prefetch_keeps_results():
+    """mps.neighbour_prefetch (the next step's search started in a thread at predicted
+    positions) against the plain search, on the dam break at 14.6 mm (20 particles over
+    the column) with a 0.1 l0 skin, so that lists are searched every few steps and the
+    prefetched ones taken: the two runs use lists with different extra pairs (zero
+    weights), so they may differ by summation round-off.  Measured (2026-12-22): 86 of
+    107 prefetched lists taken in the 120 steps (to t = 0.102 s), and the two runs the
+    same bit for bit at every step; the bounds are the reordering test's, which allow
+    round-off, while a list that missed a pair within the radius
+    would change a particle's sums by a whole neighbour's weight, and its pressure by
+    far more.  Two runs with prefetch are the same bit for bit: which list a step takes
+    depends on positions, never on the thread's timing."""
+    base = ["mps.spacing=0.0146", "mps.verlet_skin=0.1", "run.frame_interval=0"]
+    runs = [MpsSolver(load_case("dambreak-koshizuka-oka", [*base, f"mps.neighbour_prefetch={on}"]))
+            for on in ("false", "true", "true")]
+    for _ in range(120):
+        for solver in runs:
+            solver.step()
+    plain, ahead, again = runs
+    assert ahead.neighbours.prefetched >= 20, (ahead.neighbours.prefetches, ahead.neighbours.prefetched)
+    assert plain.neighbours.prefetches == 0
+    assert ahead.t == plain.t
+    assert np.abs(ahead.position - plain.position).max() < 1e-9
+    assert np.abs(ahead.velocity - plain.velocity).max() < 1e-8
+    assert np.abs(ahead.pressure - plain.pressure).max() < 1e-3
+    for key in ("position", "velocity", "pressure"):
+        assert np.array_equal(getattr(ahead, key), getattr(again, key)), key
+    assert again.neighbours.prefetched == ahead.neighbours.prefetched
+
+
 def write(scheme: str) -> None:
     names, rows = history(scheme)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()

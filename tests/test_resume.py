@@ -15,7 +15,8 @@ def small_case(extra=()):
                                                  "run.checkpoint_interval=0.05", "run.frame_interval=0.05", *extra])
 
 
-@pytest.mark.parametrize("extra", [[], ["mps.scheme=consistent"]], ids=["default", "consistent"])
+@pytest.mark.parametrize("extra", [[], ["mps.scheme=consistent"], ["mps.neighbour_prefetch=true", "mps.verlet_skin=0.05"]],
+                         ids=["default", "consistent", "prefetch"])
 def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     case = small_case(extra)
     full = run_case(case, tmp_path / "full")
@@ -37,6 +38,9 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     # the consistent equation counts the unknown rows that kept the standard model
     kept = manifest["solver"]["rows_kept_standard"]
     assert (kept is None) == (case.mps.pressure_equation == "koshizuka-1996") and (kept is None or kept >= 0)
+    # a thin skin on the roll: lists are searched every few steps, and prefetched
+    prefetched = manifest["solver"]["neighbour_prefetched"]
+    assert (prefetched is None) == (not case.mps.neighbour_prefetch) and (prefetched is None or prefetched > 0)
     cut = json.loads((tmp_path / "cut" / "run.json").read_text())
     assert (tmp_path / "cut" / cut["outputs"]["frames"]).exists()
     # the liquid's volume record survives the checkpoint: first, lowest and last values alike
