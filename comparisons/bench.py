@@ -104,6 +104,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "particles": counts, "pressure_unknowns_max": int(last["matrix"].shape[0]),
             "matrix_nnz": int(last["matrix"].nnz), "steps": steps, "warmup_steps": warmup, "until_s": until,
             "neighbour_builds": builds, "solver_rebuilds": rebuilds,
+            # mps.neighbour_prefetch: lists taken from a search started ahead (in builds)
+            "neighbour_prefetched": solver.neighbours.prefetched if case.mps.neighbour_prefetch else None,
             "simulated_time_s": t_end - sim0, "end_time_s": t_end, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
             "wall_per_simulated_s": per_simulated_s,
@@ -257,7 +259,9 @@ def markdown(result: dict) -> str:
             lines += ["", f"timed from the warm-up until t = {result['mps'][0]['until_s']:g} s from rest (the developed "
                       "flow); neighbour-list and multigrid-hierarchy builds in the run: " + "; ".join(
                           f"{r['spacing']:g}: {r['neighbour_builds']} and {r['solver_rebuilds']} in "
-                          f"{r['steps'] + r['warmup_steps']} steps" for r in result["mps"])]
+                          f"{r['steps'] + r['warmup_steps']} steps"
+                          + (f" ({r['neighbour_prefetched']} lists prefetched)" if r.get("neighbour_prefetched") is not None
+                             else "") for r in result["mps"])]
         rounds = result["mps"][0].get("rounds", 1)
         if rounds > 1:
             lines += ["", f"{rounds} rounds, round-robin over the resolutions: each row is its resolution's fastest "
