@@ -277,7 +277,8 @@ def test_verlet_list_goes_skinless_while_lists_serve_one_step():
     assert nl.skin == 0.3
 
 
-def test_prefetched_lists_are_taken_only_where_they_hold_every_pair():
+@pytest.mark.parametrize("dim", [2, 3])
+def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     """mps.neighbour_prefetch: a search started at predicted positions (the thread) is
     taken when the list in use no longer holds and the prefetched one does at the actual
     positions; a prediction that is off by more than its skin is refused and the list
@@ -285,8 +286,8 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair():
     prefetched lists equal a search at their predicted positions, array for array."""
     from mps.neighbours import NeighbourList
     rng = np.random.default_rng(5)
-    points = rng.uniform(0, 20, size=(400, 2))
-    walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)])
+    points = rng.uniform(0, 20, size=(400, dim))
+    walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)] + [np.full(40, 10.0)] * (dim - 2))
     nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls, prefetch=True)
     skin = NeighbourList.PREFETCH_SKIN * 0.3
     nl.update(points)
@@ -298,7 +299,7 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair():
         # the actual step differs from the prediction by a little (a pressure
         # correction, below the prefetch's half skin), except at steps 4 and 9, where
         # one particle is off by twice the prefetch's skin
-        points = predicted + rng.uniform(-0.2, 0.2, size=points.shape) * skin
+        points = predicted + rng.uniform(-0.2, 0.2, size=points.shape) * skin   # |.| < 0.35 skin
         if step in (4, 9):
             points[7] += 2 * skin
         before = nl.prefetched
