@@ -229,8 +229,8 @@ class NeighbourList:
         """Start, in a background thread, the search for the next step at ``predicted``
         (the fluid's tank-frame positions the next step is expected to search at), with
         :attr:`PREFETCH_SKIN` of the case's skin, unless the list in use is expected to
-        serve there (no particle
-        predicted to move by half its skin).  :meth:`update` takes that list when the
+        serve there (no particle predicted to move by half its skin).  :meth:`update`
+        takes that list when the
         list in use no longer holds and the prefetched one holds at the actual positions
         (:meth:`_holds`, from the predicted positions as its reference); otherwise it
         searches as without.  ``cKDTree`` and NumPy's sort release the GIL, so on a
