@@ -650,6 +650,10 @@ def _validate_mps(case: Case) -> None:
     if not 0.0 <= m.verlet_skin <= 2.0:
         raise CaseError("mps.verlet_skin", m.verlet_skin,
                         "must lie in [0, 2] spacings (0 searches neighbours every step)")
+    if m.neighbour_prefetch and m.verlet_skin == 0:
+        raise CaseError("mps.neighbour_prefetch", m.neighbour_prefetch,
+                        "needs mps.verlet_skin > 0: a prefetched list is searched with part of the skin, "
+                        "which absorbs the error of the predicted positions")
     if m.reorder_interval < 0:
         raise CaseError("mps.reorder_interval", m.reorder_interval,
                         "must be >= 0 (steps between sorts of the fluid particles by cell; 0 never sorts)")

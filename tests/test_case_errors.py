@@ -110,3 +110,8 @@ def test_courant_advection_outside_range(value):
 
 def test_count_asymmetry_outside_range():
     refused(["mps.count_asymmetry=1.5"], r"mps\.count_asymmetry", r"\[0\.0, 1\.0\]")
+
+
+def test_neighbour_prefetch_needs_a_skin():
+    refused(["mps.neighbour_prefetch=true", "mps.verlet_skin=0"], r"mps\.neighbour_prefetch = True",
+            r"needs mps\.verlet_skin > 0")
