@@ -170,7 +170,9 @@ class NeighbourList:
     # shipped Courant 0.2 lists there serve three steps: the rule did not engage in
     # the 45 steps from t = 0.8 s.
     SKINLESS_AFTER, SKINLESS_BUILDS = 2, 8
-    PREFETCH_SKIN = 0.5   # the prefetched lists' skin, in the case's skins (prefetch)
+    # the prefetched lists' skin where the search has gone skinless, in the case's skins
+    # (prefetch); otherwise they take the skin a search would take now
+    PREFETCH_SKIN = 0.5
 
     def __init__(self, n_fluid: int, radius: float, skin: float, rigid_tank: np.ndarray,
                  tail_from: int | None = None, prefetch: bool = False):
@@ -228,8 +230,10 @@ class NeighbourList:
     def prefetch(self, predicted: np.ndarray) -> bool:
         """Start, in a background thread, the search for the next step at ``predicted``
         (the fluid's tank-frame positions the next step is expected to search at), with
-        :attr:`PREFETCH_SKIN` of the case's skin, unless the list in use is expected to
-        serve there (no particle predicted to move by half its skin).  :meth:`update`
+        the skin a search would take now where the list in use has served more than one
+        step, and :attr:`PREFETCH_SKIN` of the case's where it has not or the search has
+        gone skinless (a prediction's error needs a skin), unless the list in use is
+        expected to serve there (no particle predicted to move by half its skin).  :meth:`update`
         takes that list when the
         list in use no longer holds and the prefetched one holds at the actual positions
         (:meth:`_holds`, from the predicted positions as its reference); otherwise it
@@ -258,7 +262,13 @@ class NeighbourList:
             from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
             self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neighbours")
         reference = np.array(predicted, dtype=float)
-        skin = self.PREFETCH_SKIN * self.base_skin
+        # where the list in use has served more than this step, a list that serves as
+        # long as a searched one would: a thinner skin there (a half, measured on
+        # spheric10-lateral-water at 10 mm) swapped lists serving two or three steps for
+        # lists serving one, and every new list costs a pressure pattern; where lists
+        # serve one step (a developed dam break), the thin skin and fewer pairs
+        thin = self.skin == 0 or self.served <= 1
+        skin = self.PREFETCH_SKIN * self.base_skin if thin else self.skin
         self._pending = (self._executor.submit(self._search, reference, skin), reference, skin)
         self.prefetches += 1
         return True

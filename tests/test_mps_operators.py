@@ -289,13 +289,15 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     points = rng.uniform(0, 20, size=(400, dim))
     walls = np.column_stack([np.linspace(0, 20, 40), np.full(40, -0.5)] + [np.full(40, 10.0)] * (dim - 2))
     nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls, prefetch=True)
-    skin = NeighbourList.PREFETCH_SKIN * 0.3
     nl.update(points)
     velocity = rng.normal(0, 0.4, size=points.shape)   # 0.4 a step: past any skin
     taken = []
     for step in range(12):
         predicted = points + velocity
         assert nl.prefetch(predicted)       # the list in use will not serve there
+        skin = nl._pending[2]
+        # lists that serve one step: the thin skin
+        assert skin == NeighbourList.PREFETCH_SKIN * 0.3 and nl.served == 1
         # the actual step differs from the prediction by a little (a pressure
         # correction, below the prefetch's half skin), except at steps 4 and 9, where
         # one particle is off by twice the prefetch's skin
@@ -314,6 +316,13 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     assert nl.prefetches == 12 and nl.builds == 1 + 12
     # a list expected to serve at the predicted positions starts no search
     assert not nl.prefetch(points + 1e-3 * skin)
+    # a list in use that has served more steps: the skin a search would take now (0.45,
+    # widened after the refused predictions' single-step lists); where the search has
+    # gone skinless, the thin skin still (a prediction's error needs one)
+    nl.served = 3
+    assert nl.prefetch(points + velocity) and nl._pending[2] == nl.skin == pytest.approx(0.45)
+    nl.skin = 0.0
+    assert nl.prefetch(points + velocity) and nl._pending[2] == NeighbourList.PREFETCH_SKIN * 0.3
     # invalidate() drops a pending search: the next update searches afresh
     assert nl.prefetch(points + velocity)
     nl.invalidate()
