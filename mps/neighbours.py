@@ -249,8 +249,11 @@ class NeighbourList:
         139.3 and 141.0 with a prefetch skin of the case's 0.3 l0 (neighbours 10.5 and
         10.6 ms, 42 of 43 prefetched lists taken), 133.1 at half of it (9.8 ms, 41 of
         43; :attr:`PREFETCH_SKIN`), 153.6 at a quarter (13.8 ms, 39 of 43); the same
-        iterations (23.1) in every run.  The solve slows a little beside the thread
-        (memory traffic).  Over the whole second, in docs/performance.md."""
+        iterations (23.1) in every run.  With the skin rule below (4ab7104), two rounds
+        alternated: 127.4 and 130.8 against 161.1 and 165.7 ms.  The solve slows a little
+        beside the thread (memory traffic); on small problems (810 particles) the thread
+        costs more than the search it takes off.  Over the whole second, and on those,
+        in docs/performance.md."""
         if not self.prefetch_enabled:
             return False
         self._discard()
