@@ -223,7 +223,7 @@ class NeighbourList:
         if reference.shape != positions.shape:
             return False
         shift = positions - reference
-        moved = np.einsum("nd,nd->n", shift, shift).max(initial=0.0)
+        moved = _largest_square(shift)
         return bool(moved < (0.5 * skin) ** 2 or (
             moved < skin ** 2 and self._relative_shift_below_skin(positions, shift, skin)))
 
@@ -233,11 +233,10 @@ class NeighbourList:
         the skin a search would take now where the list in use has served more than one
         step, and :attr:`PREFETCH_SKIN` of the case's where it has not or the search has
         gone skinless (a prediction's error needs a skin), unless the list in use is
-        expected to serve there (no particle predicted to move by half its skin).  :meth:`update`
-        takes that list when the
-        list in use no longer holds and the prefetched one holds at the actual positions
-        (:meth:`_holds`, from the predicted positions as its reference); otherwise it
-        searches as without.  ``cKDTree`` and NumPy's sort release the GIL, so on a
+        expected to serve there (no particle predicted to move by half its skin).
+        :meth:`update` takes that list when the list in use no longer holds and the
+        prefetched one holds at the actual positions (:meth:`_holds`, from the predicted
+        positions as its reference); otherwise it searches as without.  ``cKDTree`` and NumPy's sort release the GIL, so on a
         second core the search runs beside the step's pressure solve.  Which list a step
         uses depends on the positions only, never on the thread's timing: runs repeat
         bit for bit.  Returns True if a search was started.
@@ -257,10 +256,9 @@ class NeighbourList:
         if not self.prefetch_enabled:
             return False
         self._discard()
-        if self.reference is not None and self.reference.shape == predicted.shape:
-            shift = predicted - self.reference
-            if np.einsum("nd,nd->n", shift, shift).max(initial=0.0) < (0.5 * self.list_skin) ** 2:
-                return False
+        if self.reference is not None and self.reference.shape == predicted.shape \
+                and _largest_square(predicted - self.reference) < (0.5 * self.list_skin) ** 2:
+            return False   # the plain half of _holds: the list in use is expected to serve
         if self._executor is None:
             from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
             self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neighbours")
@@ -409,6 +407,11 @@ class NeighbourList:
         key -= i * n
         i = i.astype(index, copy=False)
         return i, key.astype(index, copy=False), n_head
+
+
+def _largest_square(shift: np.ndarray) -> float:
+    """The largest squared length of the rows of ``shift`` (0 for none)."""
+    return float(np.einsum("nd,nd->n", shift, shift).max(initial=0.0))
 
 
 def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):

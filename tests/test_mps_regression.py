@@ -101,11 +101,11 @@ def test_neighbour_prefetch_keeps_results():
     the column) with a 0.1 l0 skin, so that lists are searched every few steps and the
     prefetched ones taken: the two runs use lists with different extra pairs (zero
     weights), so they may differ by summation round-off.  Measured (2026-12-22): 86 of
-    107 prefetched lists taken in the 120 steps (to t = 0.102 s), and the two runs the
-    same bit for bit at every step; the bounds are the reordering test's, which allow
-    round-off, while a list that missed a pair within the radius
-    would change a particle's sums by a whole neighbour's weight, and its pressure by
-    far more.  Two runs with prefetch are the same bit for bit: which list a step takes
+    107 prefetched lists taken in the 120 steps (to t = 0.102 s) at 567da2f, 56 of 100
+    with 4ab7104's skin rule, and the two runs the same bit for bit at every step; the
+    bounds are the reordering test's, which allow round-off, while a list that missed a
+    pair within the radius would change a particle's sums by a whole neighbour's weight,
+    and its pressure by far more.  Two runs with prefetch are the same bit for bit: which list a step takes
     depends on positions, never on the thread's timing."""
     base = ["mps.spacing=0.0146", "mps.verlet_skin=0.1", "run.frame_interval=0"]
     runs = [MpsSolver(load_case("dambreak-koshizuka-oka", [*base, f"mps.neighbour_prefetch={on}"]))
