@@ -156,7 +156,7 @@ def main(args) -> int:
     if getattr(args, "verbose", 0) < 2:  # finite-element assembly logs every matrix at INFO
         logging.getLogger("skfem").setLevel(logging.WARNING)
     if args.jobs is not None:
-        _check_jobs(args.jobs)
+        beside.check_jobs(args.jobs)
     # the quick settings depend on the scheme, which --set may choose
     base = load_case(args.case, list(args.set))
     overrides = [f"{k}={v}" for k, v in quick_overrides(base).items()] if args.quick else []
@@ -197,11 +197,6 @@ def _merged_notes(path: Path, notes: dict) -> dict:
     return {**notes, "methods": {**old.get("methods", {}), **notes["methods"]}}
 
 
-def _check_jobs(jobs: int) -> None:
-    if jobs < 1:
-        raise SloshError(f"--jobs: {jobs}; allowed: 1 or more")
-
-
 def run_methods(case, methods, out: Path, n_processes=None, jobs: int | None = None) -> dict:
     """Run each method into ``out/<method>``; the notes of each, by method.  With
     ``jobs`` of 2 or more (default: 2 where the cores outnumber the VOF run's processes) the VOF run,
@@ -210,7 +205,7 @@ def run_methods(case, methods, out: Path, n_processes=None, jobs: int | None = N
     method on the machine's other core."""
     vof_processes = int(n_processes or case.vof.n_processes)
     jobs = (2 if beside.cores() > vof_processes else 1) if jobs is None else jobs
-    _check_jobs(jobs)
+    beside.check_jobs(jobs)
     outside = [m for m in methods if m == "vof" and support(case, m)[0]]
     inside = [m for m in methods if m not in outside]
     if jobs < 2 or not outside or not inside:

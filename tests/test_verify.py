@@ -179,7 +179,7 @@ def test_an_interrupt_of_the_in_process_method_stops_the_vof_run(tmp_path, fake_
     with pytest.raises(KeyboardInterrupt):
         verify.run_methods(load_case(CASE, ["run.duration=1"]), ["mps", "vof"], tmp_path, jobs=2)
     assert stopped.is_set()
-    with pytest.raises(SloshError, match="--jobs: 0; allowed: 1 or more"):
+    with pytest.raises(SloshError, match="--jobs = 0: 1 or more"):
         verify.run_methods(load_case(CASE), ["mps", "vof"], tmp_path, jobs=0)
     assert cli.main(["verify", CASE, "--jobs", "0", "--out", str(tmp_path / "refused")]) != 0
     assert not (tmp_path / "refused").exists()   # refused before any work
