@@ -106,6 +106,9 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "neighbour_builds": builds, "solver_rebuilds": rebuilds,
             # mps.neighbour_prefetch: lists taken from a search started ahead (in builds)
             "neighbour_prefetched": solver.neighbours.prefetched if case.mps.neighbour_prefetch else None,
+            # mps.max_step_displacement: steps taken again with half the step (their
+            # first attempts' time is in the wall time; steps counts the steps taken)
+            "rejected_steps": solver.rejected_steps,
             "simulated_time_s": t_end - sim0, "end_time_s": t_end, "wall_time_s": wall, "wall_per_step_s": per_step,
             "particle_steps_per_s": counts["total"] * steps / wall,
             "wall_per_simulated_s": per_simulated_s,
@@ -261,6 +264,8 @@ def markdown(result: dict) -> str:
                           f"{r['spacing']:g}: {r['neighbour_builds']} and {r['solver_rebuilds']} in "
                           f"{r['steps'] + r['warmup_steps']} steps"
                           + (f" ({r['neighbour_prefetched']} lists prefetched)" if r.get("neighbour_prefetched") is not None
+                             else "")
+                          + (f"; {r['rejected_steps']} steps taken again with half the step" if r.get("rejected_steps")
                              else "") for r in result["mps"])]
         rounds = result["mps"][0].get("rounds", 1)
         if rounds > 1:

@@ -223,7 +223,7 @@ class NeighbourList:
         if reference.shape != positions.shape:
             return False
         shift = positions - reference
-        moved = _largest_square(shift)
+        moved = largest_square(shift)
         return bool(moved < (0.5 * skin) ** 2 or (
             moved < skin ** 2 and self._relative_shift_below_skin(positions, shift, skin)))
 
@@ -257,7 +257,7 @@ class NeighbourList:
             return False
         self._discard()
         if self.reference is not None and self.reference.shape == predicted.shape \
-                and _largest_square(predicted - self.reference) < (0.5 * self.list_skin) ** 2:
+                and largest_square(predicted - self.reference) < (0.5 * self.list_skin) ** 2:
             return False   # the plain half of _holds: the list in use is expected to serve
         if self._executor is None:
             from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
@@ -409,7 +409,7 @@ class NeighbourList:
         return i, key.astype(index, copy=False), n_head
 
 
-def _largest_square(shift: np.ndarray) -> float:
+def largest_square(shift: np.ndarray) -> float:
     """The largest squared length of the rows of ``shift`` (0 for none)."""
     return float(np.einsum("nd,nd->n", shift, shift).max(initial=0.0))
 

@@ -8,12 +8,20 @@
 5. ``<grad P^{n+1}>`` at ``r*`` (gradient model by name).
 6. ``u^{n+1} = u* - dt/rho <grad P>``, ``r^{n+1} = r* + dt (u^{n+1} - u*)``.
 
+The Courant limit bounds what a step's velocity ``u^n`` moves a particle, not what the
+pressure correction adds, ``dt^2 |<grad P>| / rho``.  At an impact that can be several
+spacings: a particle shot through a wall's particle layers, or past its neighbours.
+So a step in which a particle moves more than ``mps.max_step_displacement`` spacings
+(1 by default; 0 turns the rule off) is taken again from ``r^n, u^n`` with half the
+step, up to :attr:`MpsSolver.STEP_RETRIES` times (:meth:`MpsSolver.step`).
+
 The weight, gradient, surface detector, source term and linear solver are looked
 up once in the registries and bound into :class:`MpsSolver`; the loop itself has
 no variant ``if``.
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections import defaultdict
@@ -29,11 +37,13 @@ from slosh.motion import TankMotion
 from . import operators as ops
 from .lattice import reference_values
 from .heap import retain_freed_memory
-from .neighbours import NeighbourList, Pairs, pair_lists
+from .neighbours import NeighbourList, Pairs, largest_square, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import MATRIX_OBSERVERS, NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, near_surface, splash_only_walls
 from .variants import REGISTRIES
+
+log = logging.getLogger(__name__)
 
 
 @contextmanager
@@ -108,6 +118,7 @@ class MpsSolver:
         self.pocket_particles = 0
         self.wall_reflections = 0
         self.isolated_steps = 0   # steps that mps.courant_isolated lengthened
+        self.rejected_steps = 0   # steps taken again with half the step (mps.max_step_displacement)
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
@@ -355,6 +366,8 @@ class MpsSolver:
         return pressure, pressure, surface, info, int(np.count_nonzero(unknown)), computed
 
     # ------------------------------------------------------------------ the step
+    STEP_RETRIES = 3   # halvings of a step before it is taken as it comes (mps.max_step_displacement)
+
     def step(self) -> StepStats:
         dt = self.time_step()
         nf = self.n_fluid
@@ -373,6 +386,45 @@ class MpsSolver:
             lap_mask = self.kind[pairs.j] != DUMMY
             lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size,
                                   lap_mask, self.dim)[:nf]
+        self.timings["operators"] += time.perf_counter() - t0
+        limit = self.cfg.max_step_displacement * self.l0
+        start = (self.position[:nf].copy(), self.velocity[:nf].copy()) if limit > 0 else None
+        for retry in range(self.STEP_RETRIES + 1):
+            pressure, stored, surface, info, unknowns, rebuilt = self._advance(dt, lap_u)
+            if start is None or retry == self.STEP_RETRIES:
+                break
+            moved = math.sqrt(largest_square(self.position[:nf] - start[0]))
+            if moved <= limit:
+                break
+            # a particle moved more than the limit (the step's own Courant limit bounds
+            # only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho): the
+            # step is taken again from r^n, u^n with half the time step
+            log.debug("t = %.6g s, step %d: a particle moved %.3g l0 in a step of %.4g ms; halving it",
+                      self.t, self.step_count + 1, moved / self.l0, dt * 1e3)
+            self.position[:nf], self.velocity[:nf] = start
+            self.rejected_steps += 1
+            dt *= 0.5
+        self.pressure, self.surface = stored, surface
+        t_new = self.t + dt
+        self.t, self.dt_last = t_new, dt
+        self.step_count += 1
+        tank = self._check(t_new)
+        if self.cfg.wall_reflection:
+            self._reflect_off_walls(t_new, tank)
+        if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
+            t0 = time.perf_counter()
+            self._reorder()
+            self.timings["neighbours"] += time.perf_counter() - t0
+        return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
+
+    def _advance(self, dt: float, lap_u: np.ndarray) -> tuple:
+        """Steps 1-6 of the module's step from r^n, u^n (in ``position``, ``velocity``)
+        over ``dt``: leaves r^{n+1}, u^{n+1} there and the walls at t + dt, and returns
+        the pressure for the gradient, the pressure to store, the surface mask, the
+        solve's info, the number of unknowns and whether the list was rebuilt (the
+        step commits the time, the pressure and the surface)."""
+        nf = self.n_fluid
+        t0 = time.perf_counter()
         self.velocity[:nf] += dt * (self.nu * lap_u + self.gravity)
         self.position[:nf] += dt * self.velocity[:nf]
         self.timings["operators"] += time.perf_counter() - t0
@@ -410,19 +462,9 @@ class MpsSolver:
         if shift is not None:
             self.position[:nf] += shift
         self.timings["operators"] += time.perf_counter() - t0
-        self.pressure, self.surface = stored, surface
-        self.t, self.dt_last = t_new, dt
-        self.step_count += 1
         if self._last_system is None:
             self._last_pairs = pairs
-        tank = self._check(t_new)
-        if self.cfg.wall_reflection:
-            self._reflect_off_walls(t_new, tank)
-        if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
-            t0 = time.perf_counter()
-            self._reorder()
-            self.timings["neighbours"] += time.perf_counter() - t0
-        return StepStats(dt, info.iterations, info.residual, unknowns, int(surface.sum()), rebuilt)
+        return pressure, stored, surface, info, unknowns, rebuilt
 
     def _reorder(self) -> bool:
         """Sort the fluid particles by their cell (side ``l0``, tank frame, rows along x

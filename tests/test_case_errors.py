@@ -115,3 +115,10 @@ def test_count_asymmetry_outside_range():
 def test_neighbour_prefetch_needs_a_skin():
     refused(["mps.neighbour_prefetch=true", "mps.verlet_skin=0"], r"mps\.neighbour_prefetch = True",
             r"needs mps\.verlet_skin > 0")
+
+
+def test_step_displacement_limit_below_the_courant_number_is_refused():
+    # a limit below the step's own Courant number would take nearly every step twice
+    refused(["mps.courant=0.2", "mps.max_step_displacement=0.1"], r"mps\.max_step_displacement = 0\.1",
+            r"at least the Courant number on the flow's speed \(0\.2")
+    refused(["mps.max_step_displacement=-1"], r"mps\.max_step_displacement = -1", r"0 \(off\)")

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from mps.step import MpsSolver
+from slosh.errors import NumericalFailure
 from slosh.case import load_case
 
 
@@ -91,3 +92,53 @@ def test_isolated_rule_changes_nothing_where_no_particle_is_isolated():
         assert s.isolated_steps == 0
     assert runs[0][:-1] == runs[1][:-1]
     assert np.array_equal(runs[0][-1], runs[1][-1])
+
+
+def _kicked(displacement, *overrides):
+    """A still tank whose gradient gets an extra term on one bottom particle, sized so
+    that the pressure correction alone moves it ``displacement`` spacings up in a step
+    of the Courant step ``dt0`` (the move grows as dt^2).  A skinless list and the
+    direct solver make a step a function of the state alone (no list or hierarchy kept
+    from an earlier attempt), so the steps below can be compared bit for bit."""
+    s = _solver("mps.verlet_skin=0", "mps.pressure_solver=direct", *overrides)
+    dt0 = s.time_step()
+    x = s.position[:s.n_fluid]
+    k = int(np.flatnonzero(x[:, 1] == x[:, 1].min())[len(x) % 7])
+    kick = np.zeros((s.size, s.dim))
+    kick[k, 1] = -displacement * s.l0 * s.rho / dt0**2   # -dt^2 / rho grad P = displacement l0
+    base = s.gradient
+    s.gradient = lambda *args: base(*args) + kick
+    return s, dt0, k
+
+
+def test_a_step_that_moves_a_particle_beyond_the_limit_is_taken_again_with_half_the_step():
+    """``mps.max_step_displacement`` (1 l0 by default): a kick that moves a particle 2.5 l0
+    in the Courant step moves it 0.625 l0 in half of it, so the step is taken once again,
+    with half the step; the result is the step taken directly with that step, to the bit.
+    With the limit off the particle moves the 2.5 l0."""
+    s, dt0, k = _kicked(2.5)
+    start = s.position[k].copy()
+    stats = s.step()
+    assert stats.dt == 0.5 * dt0 and s.rejected_steps == 1 and s.t == 0.5 * dt0
+    assert 0.5 < (s.position[k, 1] - start[1]) / s.l0 < 0.7
+    direct, _, _ = _kicked(2.5, "mps.max_step_displacement=0")
+    direct.time_step = lambda: 0.5 * dt0
+    direct.step()
+    for key in ("position", "velocity", "pressure", "surface"):
+        assert np.array_equal(getattr(s, key), getattr(direct, key)), key
+    off, _, _ = _kicked(2.5, "mps.max_step_displacement=0")
+    off.step()
+    assert off.rejected_steps == 0 and (off.position[k, 1] - start[1]) / off.l0 > 2.4
+
+
+def test_a_step_halved_as_often_as_allowed_is_taken_as_it_comes():
+    """A kick of 100 l0 still moves the particle 100 / 8^2 = 1.56 l0 after the three
+    halvings (STEP_RETRIES): that step is taken, and the run's own checks judge it (here
+    the particle's 124 m/s, above the tank's physical bound of 48.5 m/s)."""
+    s, dt0, k = _kicked(100.0)
+    start = s.position[k].copy()
+    assert MpsSolver.STEP_RETRIES == 3
+    with pytest.raises(NumericalFailure, match="above the physical bound"):
+        s.step()
+    assert s.t == dt0 / 8 and s.rejected_steps == 3
+    assert 1.4 < (s.position[k, 1] - start[1]) / s.l0 < 1.7
