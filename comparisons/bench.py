@@ -106,7 +106,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "neighbour_builds": builds, "solver_rebuilds": rebuilds,
             # mps.neighbour_prefetch: lists taken from a search started ahead (in builds)
             "neighbour_prefetched": solver.neighbours.prefetched if case.mps.neighbour_prefetch else None,
-            # mps.max_step_displacement: steps taken again with half the step (their
+            # mps.max_correction_displacement: steps taken again with half the step (their
             # first attempts' time is in the wall time; steps counts the steps taken)
             "rejected_steps": solver.rejected_steps,
             "simulated_time_s": t_end - sim0, "end_time_s": t_end, "wall_time_s": wall, "wall_per_step_s": per_step,

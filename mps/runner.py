@@ -191,8 +191,8 @@ class MpsRun:
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),
                        "wall_reflections": s.wall_reflections,
                        "isolated_steps": s.isolated_steps if self.case.mps.courant_isolated else None,
-                       # mps.max_step_displacement: steps taken again with half the step
-                       "rejected_steps": s.rejected_steps if self.case.mps.max_step_displacement > 0 else None,
+                       # mps.max_correction_displacement: steps taken again with half the step
+                       "rejected_steps": s.rejected_steps if self.case.mps.max_correction_displacement > 0 else None,
                        "time_step": "fixed" if self.case.mps.dt > 0 else self._time_step_rule()},
             "steps": s.step_count, "simulated_time_s": s.t,
             "interior_number_density": dict(rec.density, definition=(
@@ -217,8 +217,9 @@ class MpsRun:
                 if m.courant_advection else f"adaptive, Courant {m.courant}")
         if m.courant_isolated:
             rule += "; particles with none within the Laplacian radius step from their distance to the nearest"
-        if m.max_step_displacement > 0:
-            rule += (f"; a step in which a particle moves more than {m.max_step_displacement:g} l0 is taken again "
+        if m.max_correction_displacement > 0:
+            rule += (f"; a step in which a particle moves more than {m.max_correction_displacement:g} l0 beyond "
+                     f"r + dt u (its accelerations' move: pressure, collisions, shifting) is taken again "
                      f"with half the step, up to {MpsSolver.STEP_RETRIES} times")
         return rule
 

@@ -8,12 +8,18 @@
 5. ``<grad P^{n+1}>`` at ``r*`` (gradient model by name).
 6. ``u^{n+1} = u* - dt/rho <grad P>``, ``r^{n+1} = r* + dt (u^{n+1} - u*)``.
 
-The Courant limit bounds what a step's velocity ``u^n`` moves a particle, not what the
-pressure correction adds, ``dt^2 |<grad P>| / rho``.  At an impact that can be several
-spacings: a particle shot through a wall's particle layers, or past its neighbours.
-So a step in which a particle moves more than ``mps.max_step_displacement`` spacings
-(1 by default; 0 turns the rule off) is taken again from ``r^n, u^n`` with half the
-step, up to :attr:`MpsSolver.STEP_RETRIES` times (:meth:`MpsSolver.step`).
+The Courant limit bounds what a step's velocity moves a particle, ``dt |u^n|``, not what
+the step's accelerations add to it: the pressure correction's ``dt^2 |<grad P>| / rho``
+above all, and the collisions, the shifting and the body forces.  In a semi-implicit
+method the pressure's acceleration is known only after the solve, so the force
+condition of explicit particle methods (``dt <= C sqrt(l0 / |a|)``) is checked after
+the step: one in which a particle moves more than ``mps.max_correction_displacement``
+spacings beyond ``r^n + dt u^n`` (1 by default; 0 turns the rule off) is taken again
+from ``r^n, u^n`` with half the step, up to :attr:`MpsSolver.STEP_RETRIES` times
+(:meth:`MpsSolver.step`).  At an impact that move can be several spacings: a particle
+shot through a wall's particle layers, or past its neighbours.  A droplet that the
+isolated rule lets cross more than a spacing a step (``mps.courant_isolated``) moves
+with its velocity, and is not held back.
 
 The weight, gradient, surface detector, source term and linear solver are looked
 up once in the registries and bound into :class:`MpsSolver`; the loop itself has
@@ -118,7 +124,7 @@ class MpsSolver:
         self.pocket_particles = 0
         self.wall_reflections = 0
         self.isolated_steps = 0   # steps that mps.courant_isolated lengthened
-        self.rejected_steps = 0   # steps taken again with half the step (mps.max_step_displacement)
+        self.rejected_steps = 0   # steps taken again with half the step (mps.max_correction_displacement)
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
@@ -366,7 +372,7 @@ class MpsSolver:
         return pressure, pressure, surface, info, int(np.count_nonzero(unknown)), computed
 
     # ------------------------------------------------------------------ the step
-    STEP_RETRIES = 3   # halvings of a step before it is taken as it comes (mps.max_step_displacement)
+    STEP_RETRIES = 3   # halvings of a step before it is taken as it comes (mps.max_correction_displacement)
 
     def step(self) -> StepStats:
         dt = self.time_step()
@@ -387,20 +393,20 @@ class MpsSolver:
             lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size,
                                   lap_mask, self.dim)[:nf]
         self.timings["operators"] += time.perf_counter() - t0
-        limit = self.cfg.max_step_displacement * self.l0
+        limit = self.cfg.max_correction_displacement * self.l0
         start = (self.position[:nf].copy(), self.velocity[:nf].copy()) if limit > 0 else None
         for retry in range(self.STEP_RETRIES + 1):
             pressure, stored, surface, info, unknowns, rebuilt = self._advance(dt, lap_u)
             if start is None or retry == self.STEP_RETRIES:
                 break
-            moved = math.sqrt(largest_square(self.position[:nf] - start[0]))
-            if moved <= limit:
+            beyond = math.sqrt(largest_square(self.position[:nf] - start[0] - dt * start[1]))
+            if beyond <= limit:
                 break
-            # a particle moved more than the limit (the step's own Courant limit bounds
-            # only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho): the
-            # step is taken again from r^n, u^n with half the time step
-            log.debug("t = %.6g s, step %d: a particle moved %.3g l0 in a step of %.4g ms; halving it",
-                      self.t, self.step_count + 1, moved / self.l0, dt * 1e3)
+            # a particle moved more than the limit beyond r^n + dt u^n (the Courant limit
+            # bounds only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho):
+            # the step is taken again from r^n, u^n with half the time step
+            log.debug("t = %.6g s, step %d: a particle moved %.3g l0 beyond r + dt u in a step of %.4g ms; "
+                      "halving it", self.t, self.step_count + 1, beyond / self.l0, dt * 1e3)
             self.position[:nf], self.velocity[:nf] = start
             self.rejected_steps += 1
             dt *= 0.5

@@ -163,7 +163,7 @@ class MpsConfig:
     courant: float = 0.1
     courant_advection: float = 0.0
     courant_isolated: bool = False
-    max_step_displacement: float = 1.0
+    max_correction_displacement: float = 1.0
     dt: float = 0.0
     dt_max: float = 1.0e-3
     collision: bool = True
@@ -637,11 +637,9 @@ def _validate_mps(case: Case) -> None:
         v = getattr(m, key)
         if not lo <= v <= hi:
             raise CaseError(f"mps.{key}", v, f"must lie in [{lo}, {hi}]")
-    advection = m.courant_advection or m.courant
-    if m.max_step_displacement != 0 and not advection <= m.max_step_displacement <= 10:
-        raise CaseError("mps.max_step_displacement", m.max_step_displacement,
-                        f"0 (off) or at least the Courant number on the flow's speed ({advection:g}: a step moves a "
-                        f"particle up to that many spacings before its pressure correction) and at most 10 spacings")
+    if not 0 <= m.max_correction_displacement <= 10:
+        raise CaseError("mps.max_correction_displacement", m.max_correction_displacement,
+                        "0 (off) or a positive number of spacings up to 10")
     if m.beta_low > m.beta:
         raise CaseError("mps.beta_low", m.beta_low, f"must not exceed mps.beta = {m.beta}")
     if not 1.0 < m.re_number_density <= m.re_laplacian <= 6.0:

@@ -21,7 +21,7 @@ def test_bench_mps_writes_its_figures(tmp_path, capsys):
         assert r["particle_steps_per_s"] > 0 and r["peak_memory_mb"] > 0 and r["step_cost_in_spmv"] > 0
         assert {"neighbours", "operators", "pressure_assembly", "pressure_solve"} <= set(r["time_per_phase_s"])
         assert r["neighbour_prefetched"] is None          # mps.neighbour_prefetch is off by default
-        assert isinstance(r["rejected_steps"], int)       # mps.max_step_displacement's retries, recorded
+        assert isinstance(r["rejected_steps"], int)       # mps.max_correction_displacement's retries, recorded
     assert result["mps_exponent"] is not None
     assert result["mps_exponent_vs_fluid"] is not None
     assert result["mps_exponent_vs_nnz"] is not None and result["spmv_exponent"] is not None

@@ -117,8 +117,7 @@ def test_neighbour_prefetch_needs_a_skin():
             r"needs mps\.verlet_skin > 0")
 
 
-def test_step_displacement_limit_below_the_courant_number_is_refused():
-    # a limit below the step's own Courant number would take nearly every step twice
-    refused(["mps.courant=0.2", "mps.max_step_displacement=0.1"], r"mps\.max_step_displacement = 0\.1",
-            r"at least the Courant number on the flow's speed \(0\.2")
-    refused(["mps.max_step_displacement=-1"], r"mps\.max_step_displacement = -1", r"0 \(off\)")
+def test_correction_displacement_limit_outside_its_range_is_refused():
+    refused(["mps.max_correction_displacement=-1"], r"mps\.max_correction_displacement = -1",
+            r"0 \(off\) or a positive number of spacings up to 10")
+    refused(["mps.max_correction_displacement=20"], r"mps\.max_correction_displacement = 20", r"up to 10")

@@ -112,7 +112,7 @@ def _kicked(displacement, *overrides):
 
 
 def test_a_step_that_moves_a_particle_beyond_the_limit_is_taken_again_with_half_the_step():
-    """``mps.max_step_displacement`` (1 l0 by default): a kick that moves a particle 2.5 l0
+    """``mps.max_correction_displacement`` (1 l0 by default): a kick that moves a particle 2.5 l0
     in the Courant step moves it 0.625 l0 in half of it, so the step is taken once again,
     with half the step; the result is the step taken directly with that step, to the bit.
     With the limit off the particle moves the 2.5 l0."""
@@ -121,12 +121,12 @@ def test_a_step_that_moves_a_particle_beyond_the_limit_is_taken_again_with_half_
     stats = s.step()
     assert stats.dt == 0.5 * dt0 and s.rejected_steps == 1 and s.t == 0.5 * dt0
     assert 0.5 < (s.position[k, 1] - start[1]) / s.l0 < 0.7
-    direct, _, _ = _kicked(2.5, "mps.max_step_displacement=0")
+    direct, _, _ = _kicked(2.5, "mps.max_correction_displacement=0")
     direct.time_step = lambda: 0.5 * dt0
     direct.step()
     for key in ("position", "velocity", "pressure", "surface"):
         assert np.array_equal(getattr(s, key), getattr(direct, key)), key
-    off, _, _ = _kicked(2.5, "mps.max_step_displacement=0")
+    off, _, _ = _kicked(2.5, "mps.max_correction_displacement=0")
     off.step()
     assert off.rejected_steps == 0 and (off.position[k, 1] - start[1]) / off.l0 > 2.4
 
@@ -142,3 +142,16 @@ def test_a_step_halved_as_often_as_allowed_is_taken_as_it_comes():
         s.step()
     assert s.t == dt0 / 8 and s.rejected_steps == 3
     assert 1.4 < (s.position[k, 1] - start[1]) / s.l0 < 1.7
+
+
+def test_a_droplet_that_the_isolated_rule_lets_cross_more_than_a_spacing_is_not_held_back():
+    """The limit is on the move beyond ``r + dt u``, not on the whole move: a droplet 10 l0
+    above the liquid at 8 sqrt(g h), which ``courant_isolated`` lets take the liquid's
+    step (it counts as 8 x 0.4 / 3.97 sqrt(g h)), flies 1.6 l0 in it and the step stands."""
+    s = _solver("mps.courant=0.2", "mps.courant_advection=0.4", "mps.courant_isolated=true")
+    wave = math.sqrt(s.case.liquid.gravity * s.case.depth)
+    top = _droplet(s, 10 * s.l0, 8 * wave)
+    start = s.position[top].copy()
+    stats = s.step()
+    assert stats.dt == pytest.approx(0.2 * s.l0 / wave, rel=1e-12) and s.rejected_steps == 0
+    assert (s.position[top, 1] - start[1]) / s.l0 == pytest.approx(1.6, abs=0.01)
