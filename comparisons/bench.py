@@ -265,7 +265,8 @@ def markdown(result: dict) -> str:
                           f"{r['steps'] + r['warmup_steps']} steps"
                           + (f" ({r['neighbour_prefetched']} lists prefetched)" if r.get("neighbour_prefetched") is not None
                              else "")
-                          + (f"; {r['rejected_steps']} steps taken again with half the step" if r.get("rejected_steps")
+                          + (f"; {r['rejected_steps']} step{'s' if r['rejected_steps'] > 1 else ''} taken again with half the step"
+                             if r.get("rejected_steps")
                              else "") for r in result["mps"])]
         rounds = result["mps"][0].get("rounds", 1)
         if rounds > 1:

@@ -193,7 +193,7 @@ class MpsRun:
                        "isolated_steps": s.isolated_steps if self.case.mps.courant_isolated else None,
                        # mps.max_correction_displacement: steps taken again with half the step
                        "rejected_steps": s.rejected_steps if self.case.mps.max_correction_displacement > 0 else None,
-                       "time_step": "fixed" if self.case.mps.dt > 0 else self._time_step_rule()},
+                       "time_step": self._time_step_rule()},
             "steps": s.step_count, "simulated_time_s": s.t,
             "interior_number_density": dict(rec.density, definition=(
                 "mean n*/n0 of the fluid particles with no free-surface particle within the small radius, each "
@@ -213,9 +213,13 @@ class MpsRun:
 
     def _time_step_rule(self) -> str:
         m = self.case.mps
-        rule = (f"adaptive, Courant {m.courant_advection} on the flow's speed, {m.courant} on sqrt(g h)"
-                if m.courant_advection else f"adaptive, Courant {m.courant}")
-        if m.courant_isolated:
+        if m.dt > 0:
+            rule = "fixed"
+        elif m.courant_advection:
+            rule = f"adaptive, Courant {m.courant_advection} on the flow's speed, {m.courant} on sqrt(g h)"
+        else:
+            rule = f"adaptive, Courant {m.courant}"
+        if m.courant_isolated and m.dt == 0:
             rule += "; particles with none within the Laplacian radius step from their distance to the nearest"
         if m.max_correction_displacement > 0:
             rule += (f"; a step in which a particle moves more than {m.max_correction_displacement:g} l0 beyond "
