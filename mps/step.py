@@ -163,9 +163,14 @@ class MpsSolver:
         if self.cfg.reorder_interval:
             self._reorder()   # the layout's own order is not the cells' order
 
+    # event counters reported in run.json; a checkpoint carries them, so that a
+    # resumed run reports the counts of the uninterrupted one
+    COUNTERS = ("wall_reflections", "isolated_steps", "rejected_steps", "pocket_particles")
+
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
-                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last, "ids": self.ids}
+                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last, "ids": self.ids,
+                "counters": np.array([getattr(self, k) for k in self.COUNTERS], dtype=np.int64)}
 
     def restore(self, state: dict) -> None:
         self.t = float(state["t"])
@@ -175,6 +180,9 @@ class MpsSolver:
         # checkpoints written before the fluid was re-sorted hold no ids: the layout's order
         self.ids = np.array(state["ids"]) if "ids" in state else np.arange(self.size)
         self.dt_last = float(state["dt_last"])
+        # checkpoints written before the counters were carried restart them from 0
+        for key, value in zip(self.COUNTERS, state.get("counters", np.zeros(len(self.COUNTERS), dtype=np.int64))):
+            setattr(self, key, int(value))
         self.invalidate_caches()
 
     def invalidate_caches(self) -> None:

@@ -15,8 +15,12 @@ def small_case(extra=()):
                                                  "run.checkpoint_interval=0.05", "run.frame_interval=0.05", *extra])
 
 
-@pytest.mark.parametrize("extra", [[], ["mps.scheme=consistent"], ["mps.neighbour_prefetch=true", "mps.verlet_skin=0.05"]],
-                         ids=["default", "consistent", "prefetch"])
+@pytest.mark.parametrize("extra", [[], ["mps.scheme=consistent"], ["mps.neighbour_prefetch=true", "mps.verlet_skin=0.05"],
+                                   # a limit far below any physical one, so that steps are taken again
+                                   # (measured on this roll: 44 retries in 142 steps at 0.0005 l0, none at
+                                   # 0.001 l0, where the step's pressure correction is about dt^2 g = 0.001 l0)
+                                   ["mps.max_correction_displacement=0.0005"]],
+                         ids=["default", "consistent", "prefetch", "retries"])
 def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     case = small_case(extra)
     full = run_case(case, tmp_path / "full")
@@ -43,6 +47,11 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     assert (prefetched is None) == (not case.mps.neighbour_prefetch) and (prefetched is None or prefetched > 0)
     cut = json.loads((tmp_path / "cut" / "run.json").read_text())
     assert (tmp_path / "cut" / cut["outputs"]["frames"]).exists()
+    # the event counters survive the checkpoint: the resumed run reports the uninterrupted one's
+    counters = ("wall_reflections", "isolated_steps", "rejected_steps", "pocket_particles_set_to_zero")
+    assert {k: manifest["solver"][k] for k in counters} == {k: cut["solver"][k] for k in counters}
+    if "mps.max_correction_displacement=0.0005" in extra:
+        assert manifest["solver"]["rejected_steps"] > 0
     # the liquid's volume record survives the checkpoint: first, lowest and last values alike
     density = {k: v for k, v in manifest["interior_number_density"].items() if k != "definition"}
     assert density == {k: v for k, v in cut["interior_number_density"].items() if k != "definition"}
