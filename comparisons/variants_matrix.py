@@ -156,23 +156,35 @@ def _schedule(ctx, pending, running, results, jobs, done) -> None:
                 done(k, result)
 
 
+# The Laplacian radii (in spacings) the matrix tries: the thesis's 4.01 (its table 2-1, the
+# case-file default), and 3.1 and 2.1, where a 2D lattice particle has 28 and 12 neighbours within the
+# Laplacian radius against 48 (pressure rows of 29 and 13 entries against 49), and so the pressure
+# matrix, the viscous term and the neighbour search with them.  Measured 2026-12-24
+# (docs/findings.md, docs/performance.md: "The Laplacian radius").
+LAPLACIAN_RADII = (4.01, 3.1, 2.1)
+
+
 def base_settings(base=()) -> dict:
-    """The variant names and the gradient correction of the base configuration."""
+    """The variant names, the gradient correction and the radii of the base configuration."""
     from mps.variants import REGISTRIES  # noqa: PLC0415
     from slosh.case import load_case  # noqa: PLC0415
     cfg = load_case("hydrostatic", list(base)).mps
-    return {key: getattr(cfg, key) for key in (*REGISTRIES, "gradient_correction")}
+    return {key: getattr(cfg, key) for key in (*REGISTRIES, "gradient_correction", "re_number_density",
+                                               "re_laplacian")}
 
 
 def variant_list(base=()) -> list[tuple[str, str]]:
-    """``("base", "")``, then every registered name that differs from the base's, and
-    the gradient correction switched."""
+    """``("base", "")``, then every registered name that differs from the base's, the
+    gradient correction switched, and each of :data:`LAPLACIAN_RADII` other than the
+    base's (and not below its number-density radius, which the case refuses)."""
     from mps.variants import REGISTRIES  # noqa: PLC0415
     settings = base_settings(base)
     out = [("base", "")]
     for key, registry in REGISTRIES.items():
         out += [(key, name) for name in registry if settings[key] != name]
     out.append(("gradient_correction", "false" if settings["gradient_correction"] else "true"))
+    out += [("re_laplacian", f"{r:g}") for r in LAPLACIAN_RADII
+            if r != settings["re_laplacian"] and r >= settings["re_number_density"]]
     return out
 
 
@@ -187,7 +199,7 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
     base = list(base)
     variants, calls = [], []
     for key, name in variant_list(base):
-        value = name if name in ("true", "false") else repr(name)
+        value = name if name in ("true", "false") or key == "re_laplacian" else repr(name)
         overrides = base + ([] if key == "base" else [f"mps.{key}={value}"])
         if key in REGISTRIES:
             overrides += [f"mps.{k}={v!r}" for k, v in required_settings(key, name).items()]

@@ -176,6 +176,10 @@ def test_variant_list_is_relative_to_its_base():
     # the base's own choices are not variants of it; the defaults' are
     assert ("gradient", SCHEMES["stabilised"]["gradient"]) not in stabilised
     assert ("gradient", "tanaka-masunaga-2010") in stabilised and ("shifting", "none") in stabilised
+    # the Laplacian radii other than the base's, none below its number-density radius
+    assert [v for k, v in stabilised if k == "re_laplacian"] == ["3.1", "2.1"]
+    assert [v for k, v in variant_list(["mps.re_laplacian=3.1"]) if k == "re_laplacian"] == ["4.01", "2.1"]
+    assert [v for k, v in variant_list(["mps.re_number_density=3.0"]) if k == "re_laplacian"] == ["3.1"]
 
 
 def test_variant_matrix_refuses_a_bad_base(tmp_path, capsys):
