@@ -400,6 +400,9 @@ class MpsSolver:
             lap_mask = self.kind[pairs.j] != DUMMY
             lap_u = ops.laplacian(pairs, self.velocity, self.ref.n0_laplacian, self.ref.lam, self.size,
                                   lap_mask, self.dim)[:nf]
+            # the step makes its own pairs at r*: hold no second set while it does
+            del pairs, lap_mask
+            self._last_pairs = None
         self.timings["operators"] += time.perf_counter() - t0
         limit = self.cfg.max_correction_displacement * self.l0
         start = (self.position[:nf].copy(), self.velocity[:nf].copy()) if limit > 0 else None
