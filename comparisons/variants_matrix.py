@@ -199,7 +199,9 @@ def run_matrix(out: Path, still_duration: float = 1.0, base=(), jobs: int = 1) -
     base = list(base)
     variants, calls = [], []
     for key, name in variant_list(base):
-        value = name if name in ("true", "false") or key == "re_laplacian" else repr(name)
+        # a registered variant's name is a TOML string; the other keys' values (the gradient
+        # correction's true / false, the radii) are TOML literals as they stand
+        value = repr(name) if key in REGISTRIES else name
         overrides = base + ([] if key == "base" else [f"mps.{key}={value}"])
         if key in REGISTRIES:
             overrides += [f"mps.{k}={v!r}" for k, v in required_settings(key, name).items()]
