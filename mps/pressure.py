@@ -778,6 +778,41 @@ def triangles(matrix: sp.csr_matrix):
     return lower, upper, diag
 
 
+def half_triangles(upper: sp.csr_matrix, diag: np.ndarray):
+    """:func:`triangles` of the matrix ``D + U + U^T`` held as its strict half ``U``
+    (CSR, columns ascending in each row) and its diagonal (:class:`SymmetricMatrix`),
+    without forming it: ``D + U`` is each row of ``U`` from its end, then the diagonal;
+    ``D + L`` is ``U^T``'s rows (SciPy's transpose to CSR leaves them ascending), then
+    the diagonal.  The same arrays as :func:`triangles` of the whole matrix, but for
+    explicit zeros it may keep, which a Gauss-Seidel sweep adds as nothing (tested).
+    Measured 2026-12-24 on a system of the developed 1 m dam break at ``re_laplacian``
+    2.1 (21,604 rows, 13 entries a row; script, one process): see
+    :meth:`AmgCg._refresh`."""
+    n = upper.shape[0]
+    if not upper.has_sorted_indices:
+        upper = upper.sorted_indices()
+
+    def with_diagonal(indptr, cols, vals, reverse: bool):
+        count = np.diff(indptr)
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(count + 1, out=ptr[1:])
+        size = int(indptr[-1])
+        if reverse:   # entry p of row r goes to ptr[r] + (indptr[r + 1] - 1 - p)
+            dst = np.repeat(ptr[:-1] + indptr[1:] - 1, count) - np.arange(size)
+        else:         # to ptr[r] + (p - indptr[r])
+            dst = np.repeat(ptr[:-1] - indptr[:-1], count) + np.arange(size)
+        out_cols = np.empty(int(ptr[-1]), dtype=cols.dtype)
+        out_vals = np.empty(int(ptr[-1]), dtype=np.float64)
+        out_cols[dst], out_vals[dst] = cols[:size], vals[:size]
+        out_cols[ptr[1:] - 1], out_vals[ptr[1:] - 1] = np.arange(n, dtype=cols.dtype), diag
+        return sp.csr_matrix((out_vals, out_cols, ptr.astype(indptr.dtype)), shape=(n, n))
+
+    du = with_diagonal(upper.indptr, upper.indices, upper.data, reverse=True)
+    lt = upper.T.tocsr()
+    dl = with_diagonal(lt.indptr, lt.indices, lt.data, reverse=False)
+    return dl, du, np.array(diag, dtype=np.float64)
+
+
 def spectral_radius_scaled(matrix: sp.csr_matrix, diag: np.ndarray, steps: int = 30) -> float:
     """The largest eigenvalue of ``D^-1 S`` (``matrix`` S symmetric, ``diag`` D its
     positive diagonal), from ``steps`` Lanczos steps on the symmetric ``D^-1/2 S
@@ -904,12 +939,15 @@ class AmgCg:
     name = "amg-cg"
     krylov = staticmethod(_cg)
 
-    def __init__(self, reuse: int = 8, drop: float = 0.25):
+    def __init__(self, reuse: int = 8, drop: float = 0.25, refresh: bool = False):
         # split_levels' cycle is these smoothers' (v_cycle applies them itself)
         assert self.SMOOTHERS == {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
         self.reuse = reuse
         self.drop = drop
+        self.refresh = refresh
+        self.rebase = False  # refresh: the next reused solve sets the base (see __call__)
+        self.refreshes = 0
         self.ml = None
         self.age = 0
         self.base_iterations = 0
@@ -919,7 +957,8 @@ class AmgCg:
 
     @classmethod
     def from_config(cls, cfg) -> "AmgCg":
-        return cls(reuse=cfg.preconditioner_reuse, drop=cfg.preconditioner_drop)
+        return cls(reuse=cfg.preconditioner_reuse, drop=cfg.preconditioner_drop,
+                   refresh=cfg.preconditioner_refresh)
 
     def invalidate(self) -> None:
         self.ml = None
@@ -1030,15 +1069,51 @@ class AmgCg:
         """The hierarchy's V-cycle as an operator (:func:`cycle_operator`)."""
         return cycle_operator(self.ml)
 
+    def _smoothed_matrix(self, matrix) -> sp.csr_matrix:
+        """The whole matrix whose triangles the finest level's sweeps take (``refresh``)."""
+        return matrix.tocsr() if isinstance(matrix, SymmetricMatrix) else sp.csr_matrix(matrix, copy=True)
+
+    def _refresh(self, matrix) -> None:
+        """``mps.preconditioner_refresh``: the finest level of a reused hierarchy sweeps
+        the triangles of the matrix being solved, the whole matrix, not the sparsified
+        one the hierarchy was built from; the transfers and the coarse levels stay as
+        built.  The V-cycle stays symmetric (a forward sweep and a backward sweep of one
+        matrix around a Galerkin coarse correction), so CG still applies.  Measured
+        2026-12-24 on nine consecutive systems of the developed 1 m dam break
+        (``re_laplacian`` 2.1, rows of 13 entries; 21,604 unknowns; script, one
+        process): 14-15 CG iterations with a hierarchy built from the system itself, 45-56
+        with one built a step earlier, 19-23 with that one refreshed, and 19-24 with a
+        hierarchy up to nine steps old refreshed: the stale part of an aged hierarchy
+        is its finest smoother, not its aggregates or coarse operators.  A build took
+        46-50 ms, a refresh 8-11 ms, a CG iteration about 1.7 ms.  (At the thesis's 4.01
+        l0 the whole matrix's rows hold 49 entries against the sparsified ones' fewer, and
+        an earlier refresh from it cost as much as it saved: performance.md.)"""
+        level = self.ml.levels[0]
+        if getattr(level, "lower", None) is None or len(self.ml.levels) == 1:
+            return
+        level.lower = level.upper = level.diag = None
+        self.refreshes += 1
+        if isinstance(matrix, SymmetricMatrix):
+            level.lower, level.upper, level.diag = half_triangles(matrix.upper, matrix.diag)
+        else:
+            level.lower, level.upper, level.diag = triangles(self._smoothed_matrix(matrix))
+
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
         rebuilt = self.ml is None or self.age >= self.reuse or self.excess >= self.BUILD_IN_ITERATIONS
         if rebuilt:
             self._build(matrix)
+        elif self.refresh:
+            self._refresh(matrix)
         t1 = time.perf_counter()
         x, it, res, info = self.krylov(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
         if rebuilt:
-            self.base_iterations, self.excess = it, 0
+            # with refresh, a reused hierarchy's iterations jump at its first reuse and then
+            # stay (the docstring of _refresh): a build buys back only what they grow
+            # beyond that first reuse, so that solve is the base the rule counts from
+            self.base_iterations, self.excess, self.rebase = it, 0, self.refresh
+        elif self.rebase:
+            self.base_iterations, self.rebase = it, False
         else:
             self.excess += max(it - self.base_iterations, 0)
             if info != 0:
@@ -1050,7 +1125,7 @@ class AmgCg:
                 t1 += time.perf_counter() - t2
                 x, it2, res, info = self.krylov(matrix, rhs, x, self.preconditioner(), tol, maxiter)
                 it, rebuilt = it + it2, True
-                self.base_iterations, self.excess = it2, 0
+                self.base_iterations, self.excess, self.rebase = it2, 0, self.refresh
         self.age += 1
         return x, SolveInfo(it, res, t1 - t0, time.perf_counter() - t1, rebuilt), info
 
@@ -1070,6 +1145,11 @@ class AmgBicgstab(AmgCg):
         if not isinstance(matrix, SymmetricMatrix):
             matrix = ((matrix + matrix.T) * 0.5).tocsr()
         super()._build(matrix)
+
+    def _smoothed_matrix(self, matrix) -> sp.csr_matrix:
+        if isinstance(matrix, SymmetricMatrix):
+            return matrix.tocsr()
+        return ((matrix + matrix.T) * 0.5).tocsr()
 
 
 class _NoSetupKept:

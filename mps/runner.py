@@ -178,7 +178,9 @@ class MpsRun:
                                               "(mps.neighbour_prefetch)" if self.case.mps.neighbour_prefetch else ""),
                        "preconditioner": (f"pyamg smoothed aggregation of the matrix without couplings below "
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
-                                          f"{self.case.mps.preconditioner_reuse} steps")
+                                          f"{self.case.mps.preconditioner_reuse} steps"
+                                          + ("; a reused one's finest level sweeps the current matrix "
+                                             "(mps.preconditioner_refresh)" if self.case.mps.preconditioner_refresh else ""))
                        if self.case.mps.pressure_solver in ("amg-cg", "amg-bicgstab") else None,
                        "neighbour_builds": s.neighbours.builds, "neighbour_builds_skinless": s.neighbours.skinless_builds,
                        # mps.neighbour_prefetch: searches started in a thread ahead, and
@@ -186,6 +188,8 @@ class MpsRun:
                        "neighbour_prefetches": s.neighbours.prefetches if self.case.mps.neighbour_prefetch else None,
                        "neighbour_prefetched": s.neighbours.prefetched if self.case.mps.neighbour_prefetch else None,
                        "preconditioner_builds": s.solver_rebuilds,
+                       "preconditioner_refreshes": getattr(s.linear_solver, "refreshes", None)
+                       if self.case.mps.preconditioner_refresh else None,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        # first-order-consistent only: unknown rows that kept the standard model
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),

@@ -178,6 +178,7 @@ class MpsConfig:
     solver_max_iterations: int = 500
     preconditioner_drop: float = 0.25
     preconditioner_reuse: int = 8
+    preconditioner_refresh: bool = False
     verlet_skin: float = 0.3
     neighbour_prefetch: bool = False
     reorder_interval: int = 100
@@ -654,6 +655,10 @@ def _validate_mps(case: Case) -> None:
     if not 0.0 <= m.verlet_skin <= 2.0:
         raise CaseError("mps.verlet_skin", m.verlet_skin,
                         "must lie in [0, 2] spacings (0 searches neighbours every step)")
+    if m.preconditioner_refresh and m.pressure_solver not in ("amg-cg", "amg-bicgstab"):
+        raise CaseError("mps.preconditioner_refresh", m.preconditioner_refresh,
+                        f"applies to the multigrid solvers amg-cg and amg-bicgstab only, not mps.pressure_solver = "
+                        f"{m.pressure_solver!r}")
     if m.neighbour_prefetch and m.verlet_skin == 0:
         raise CaseError("mps.neighbour_prefetch", m.neighbour_prefetch,
                         "needs mps.verlet_skin > 0: a prefetched list is searched with part of the skin, "

@@ -117,6 +117,11 @@ def test_neighbour_prefetch_needs_a_skin():
             r"needs mps\.verlet_skin > 0")
 
 
+def test_preconditioner_refresh_needs_a_multigrid_solver():
+    refused(["mps.preconditioner_refresh=true", "mps.pressure_solver='jacobi-cg'"], r"mps\.preconditioner_refresh = True",
+            r"amg-cg and amg-bicgstab only, not mps\.pressure_solver = 'jacobi-cg'")
+
+
 def test_correction_displacement_limit_outside_its_range_is_refused():
     refused(["mps.max_correction_displacement=-1"], r"mps\.max_correction_displacement = -1",
             r"0 \(off\) or a positive number of spacings up to 10")

@@ -125,6 +125,33 @@ def test_neighbour_prefetch_keeps_results():
     assert again.neighbours.prefetched == ahead.neighbours.prefetched
 
 
+def test_preconditioner_refresh_keeps_results():
+    """mps.preconditioner_refresh (a reused multigrid hierarchy's finest level sweeps
+    the current matrix) against the default, over 100 steps of the 200-step case with
+    the stabilised scheme: both solve every step to a relative residual of 1e-8, with
+    different preconditioners and so different iterates and hierarchy builds, so the
+    runs differ by the solver's tolerance, not by round-off alone.  The bounds are the
+    reordering test's (positions 1e-9 m, velocities 1e-8 m/s, pressures 1e-3 Pa of
+    about 1,000 Pa), which a preconditioner that changed the solution (a wrong
+    triangle, a non-symmetric cycle that CG mishandles) would break by orders of
+    magnitude.  Measured (2026-12-24): 13 builds in either run, positions 1.6e-11 m,
+    velocities 2.4e-10 m/s, pressures 1.2e-5 Pa apart."""
+    runs = [MpsSolver(load_case("spheric10-lateral-water", [*OVERRIDES, "mps.scheme=stabilised",
+                                                             f"mps.preconditioner_refresh={on}"]))
+            for on in ("false", "true")]
+    for _ in range(100):
+        for solver in runs:
+            solver.step()
+    plain, refreshed = runs
+    assert refreshed.linear_solver.refresh and not plain.linear_solver.refresh
+    # every solve but the builds refreshed the finest level, and that changed the iterates
+    assert refreshed.linear_solver.refreshes == 100 - refreshed.solver_rebuilds > 50, refreshed.solver_rebuilds
+    assert not np.array_equal(refreshed.pressure, plain.pressure)
+    assert np.abs(refreshed.position - plain.position).max() < 1e-9
+    assert np.abs(refreshed.velocity - plain.velocity).max() < 1e-8
+    assert np.abs(refreshed.pressure - plain.pressure).max() < 1e-3
+
+
 def write(scheme: str) -> None:
     names, rows = history(scheme)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()

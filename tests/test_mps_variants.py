@@ -579,7 +579,7 @@ def test_v_cycle_is_pyamgs_preconditioner(spacing, max_coarse, levels):
     np.testing.assert_array_equal(v_cycle(ml, b), ml.aspreconditioner(cycle="V") @ b)
 
 
-def _scripted_amg(monkeypatch, counts):
+def _scripted_amg(monkeypatch, counts, refresh=False):
     """An AmgCg whose CG returns the scripted (iterations, info) pairs and whose builds
     are recorded (by call number) instead of run."""
     import mps.pressure as pressure  # noqa: PLC0415
@@ -597,7 +597,10 @@ def _scripted_amg(monkeypatch, counts):
     monkeypatch.setattr(pressure.AmgCg, "krylov", staticmethod(fake_cg))
     monkeypatch.setattr(pressure.AmgCg, "_build", fake_build)
     monkeypatch.setattr(pressure.AmgCg, "preconditioner", lambda self: None)
-    solver = pressure.AmgCg(reuse=8)
+    monkeypatch.setattr(pressure.AmgCg, "_refresh", lambda self, matrix: refreshes.append(call[0]))
+    refreshes = []
+    solver = pressure.AmgCg(reuse=8, refresh=refresh)
+    solver.refreshes_seen = refreshes
 
     def solve():
         result = solver(None, np.zeros(1), np.zeros(1), 1e-8, 500)
@@ -618,6 +621,57 @@ def test_amg_rebuild_follows_the_rent_or_buy_rule(monkeypatch):
     # call 0 builds (base 10); calls 1-3 cost 6 + 8 + 10 = 24 beyond it: call 4 builds;
     # calls 4-11 cost nothing beyond theirs: the age limit makes call 12 build
     assert builds == [0, 4, 12]
+
+
+def test_amg_refresh_counts_from_the_first_reused_solve(monkeypatch):
+    """mps.preconditioner_refresh: every reused solve refreshes the finest level, and
+    the rent-or-buy rule counts the iterations beyond the first reused solve's, not the
+    fresh one's (a refreshed hierarchy's count jumps at its first reuse and then stays:
+    AmgCg._refresh), so a steady 20 against a fresh 10 never pays for a build and the
+    age limit rebuilds; growth beyond the first reuse's 20 does."""
+    counts = [(10, 0)] + [(20, 0)] * 7 + [(10, 0), (20, 0), (26, 0), (28, 0), (30, 0), (12, 0)]
+    solver, solve, builds = _scripted_amg(monkeypatch, counts, refresh=True)
+    for _ in counts:
+        solve()
+    # call 0 builds; 1-7 reuse (1 sets the base, 20); the age limit builds at 8; call 9
+    # sets the base (20); 10-12 cost 6 + 8 + 10 = 24 beyond it: call 13 builds
+    assert builds == [0, 8, 13]
+    assert solver.refreshes_seen == [1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12]
+
+
+def test_half_triangles_are_the_whole_matrix_triangles():
+    """half_triangles of (U, D) gives triangles' arrays of D + U + U^T exactly (the
+    same entries in the same order), also with explicit zeros and unsorted rows in U
+    (kept as stored zeros, which a Gauss-Seidel sweep adds as nothing: the sweeps are
+    the same bit for bit)."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from pyamg import amg_core  # noqa: PLC0415
+    from mps.pressure import SymmetricMatrix, half_triangles, triangles  # noqa: PLC0415
+    full = _symmetric_test_matrix()
+    upper = sp.triu(full, k=1).tocsr()
+    diag = full.diagonal()
+    theirs = triangles(SymmetricMatrix(upper, diag).tocsr())
+    mine = half_triangles(upper, diag)
+    for a, b in zip(mine[:2], theirs[:2]):
+        for key in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    np.testing.assert_array_equal(mine[2], theirs[2])
+    # an explicit zero and a shuffled row
+    zeroed = upper.copy()
+    zeroed.data[::7] = 0.0
+    r = 5
+    a, b = zeroed.indptr[r], zeroed.indptr[r + 1]
+    zeroed.indices[a:b], zeroed.data[a:b] = zeroed.indices[a:b][::-1].copy(), zeroed.data[a:b][::-1].copy()
+    zeroed.has_sorted_indices = False
+    rhs = np.random.default_rng(3).normal(size=full.shape[0])
+    results = []
+    for lower, up, _ in (half_triangles(zeroed, diag), triangles(SymmetricMatrix(zeroed.sorted_indices(), diag).tocsr())):
+        x = np.zeros_like(rhs)
+        n = len(x)
+        amg_core.gauss_seidel(lower.indptr, lower.indices, lower.data, x, rhs, 0, n, 1)
+        amg_core.gauss_seidel(up.indptr, up.indices, up.data, x, rhs, n - 1, -1, -1)
+        results.append(x)
+    np.testing.assert_array_equal(*results)
 
 
 def test_amg_reused_hierarchy_that_fails_is_replaced_in_the_same_solve(monkeypatch):
