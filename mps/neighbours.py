@@ -34,6 +34,8 @@ class Pairs:
     n_head: int | None = None
     # pair_lists' small subset: each pair's position in the list it came from
     index: np.ndarray | None = None
+    # dx w_small / r^2, which the gradient and the shifting both take (operators._unit_over_r)
+    unit_over_r: np.ndarray | None = None
 
 
 def small_subset(pairs: Pairs) -> Pairs:

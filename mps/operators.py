@@ -84,7 +84,11 @@ def asymmetry(pairs, n0: float, size: int) -> np.ndarray:
 
 # ------------------------------------------------------------------ gradient models, registry ``gradient``
 def _unit_over_r(pairs) -> np.ndarray:
-    return pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+    """``r_ij w_ij / |r_ij|^2`` of every pair, computed once for a set of pairs (the
+    gradient and the shifting of a step take the same pairs' offsets)."""
+    if pairs.unit_over_r is None:
+        pairs.unit_over_r = pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+    return pairs.unit_over_r
 
 
 def gradient_naive(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
@@ -97,15 +101,23 @@ def gradient_naive(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndar
 def gradient_koshizuka_1998(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
     """``D/n0 sum (P_j - Pmin_i) r_ij/|r_ij|^2 w_ij`` (2-10), ``Pmin_i`` the minimum over
     i and its neighbours: always repulsive, not momentum conserving."""
+    p_i, p_j = pressure[pairs.i], pressure[pairs.j]
     active = pairs.w_small > 0
     pmin = pressure.copy()
-    np.minimum.at(pmin, pairs.i[active], pressure[pairs.j[active]])
-    np.minimum.at(pmin, pairs.j[active], pressure[pairs.i[active]])
+    if active.all():    # pair_lists' small subset: every pair
+        np.minimum.at(pmin, pairs.i, p_j)
+        np.minimum.at(pmin, pairs.j, p_i)
+    else:
+        np.minimum.at(pmin, pairs.i[active], p_j[active])
+        np.minimum.at(pmin, pairs.j[active], p_i[active])
     e = _unit_over_r(pairs)
-    term_i = (pressure[pairs.j] - pmin[pairs.i])[:, None] * e
-    term_j = (pressure[pairs.i] - pmin[pairs.j])[:, None] * (-e)
+    a_i = p_j - pmin[pairs.i]   # i's term, along e
+    a_j = p_i - pmin[pairs.j]   # j's term, along -e
     dim = pairs.dx.shape[1]
-    return dim / n0 * (scatter(pairs.i, term_i, size) + scatter(pairs.j, term_j, size))
+    # sum_i a_i e - sum_j a_j e: the same sums as scattering a_j (-e) (negation is exact)
+    grad = np.column_stack([np.bincount(pairs.i, a_i * e[:, d], minlength=size)
+                            - np.bincount(pairs.j, a_j * e[:, d], minlength=size) for d in range(dim)])
+    return dim / n0 * grad
 
 
 def gradient_tanaka_masunaga_2010(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:

@@ -40,7 +40,7 @@ def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid, asymmetr
     """Shift vectors of the fluid particles (``(n_fluid, D)``).  ``asymmetry``: the
     vector ``F`` of every particle when the step has it already (surface detection)."""
     dim = pairs.dx.shape[1]
-    e = pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+    e = ops._unit_over_r(pairs)
     grad_c = dim / n0 * (ops.scatter(pairs.i, e, size) - ops.scatter(pairs.j, e, size))[:n_fluid]
     shift = -coefficient * l0**2 * grad_c
     surf = surface[:n_fluid]

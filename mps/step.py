@@ -246,7 +246,10 @@ class MpsSolver:
         speed = np.sqrt(speed2)
         fast = np.flatnonzero(speed > binding)
         fast = fast[np.argsort(-speed[fast], kind="stable")]
-        tree = cKDTree(self.position[:self.size])
+        # the nearest distances are exact whatever the tree's shape; unbalanced and
+        # uncompacted it builds faster (measured on 24,824 points, one process: 2.9
+        # against 5.3 ms, best of 10), and it lives for this one query
+        tree = cKDTree(self.position[:self.size], balanced_tree=False, compact_nodes=False)
         allowed = courant * self.l0
         found = 0.0
         for a in range(0, len(fast), self.ISOLATED_BLOCK):
