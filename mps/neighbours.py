@@ -105,6 +105,60 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     return Pairs(i, j, None, None, None, None, w_lap, n_head), small
 
 
+def moved_pairs(pairs: Pairs, small: Pairs, positions, weight, re_small, re_lap, moved) -> tuple[Pairs, Pairs]:
+    """:func:`pair_lists` again after the particles ``moved`` (indices) have moved and no
+    others: the pairs that touch them get their distances and weights recomputed with
+    pair_lists' own elementwise operations, in place, so the arrays are those that
+    pair_lists would return; where such a pair enters or leaves the small radius the
+    subset changes shape, and pair_lists is called whole.  For the collision model,
+    which moves a few particles of a step (measured on the developed 1 m dam break:
+    pair_lists ran again in 35 of 47 steps, 5 ms a call of a 110 ms step)."""
+    size = len(positions)
+    flag = np.zeros(size, dtype=bool)
+    flag[moved] = True
+    touched = np.flatnonzero(flag[pairs.i] | flag[pairs.j])
+    if len(touched) == 0:
+        return pairs, small
+    ti, tj = pairs.i[touched], pairs.j[touched]
+    r = None
+    for d in range(positions.shape[1]):
+        column = np.ascontiguousarray(positions[:, d])
+        diff = np.take(column, tj)
+        diff -= np.take(column, ti)
+        diff *= diff
+        if r is None:
+            r = diff
+        else:
+            r += diff
+    np.sqrt(r, out=r)
+    near = np.flatnonzero(r < re_small)
+    w_near = weight(r[near], re_small)
+    keep = np.flatnonzero(w_near > 0)
+    if len(keep) < len(near):
+        near, w_near = near[keep], w_near[keep]
+    # the touched pairs that pair_lists puts in the small subset, before and now
+    place = np.searchsorted(small.index, touched)
+    place = np.minimum(place, len(small.index) - 1) if len(small.index) else place
+    was = (small.index[place] == touched) if len(small.index) else np.zeros(len(touched), dtype=bool)
+    now = np.zeros(len(touched), dtype=bool)
+    now[near] = True
+    if not np.array_equal(was, now):
+        return pair_lists(pairs.i, pairs.j, positions, weight, re_small, re_lap, pairs.n_head)
+    pairs.w_lap[touched] = weight(r, re_lap)
+    k = place[near]
+    si, sj = small.i[k], small.j[k]
+    dx = rows(positions, sj)
+    dx -= rows(positions, si)
+    r2 = rowdot(dx, dx)
+    small.dx[k] = dx
+    small.r[k] = np.sqrt(r2)
+    np.maximum(r2, 1e-12 * re_small**2, out=r2)
+    small.r2[k] = r2
+    small.w_small[k] = w_near
+    small.unit_over_r = None
+    return pairs, small
+
+
 def make_pairs(i, j, positions, weight, re_small, re_lap) -> Pairs:
     dx = rows(positions, j)
     dx -= rows(positions, i)

@@ -43,7 +43,7 @@ from slosh.motion import TankMotion
 from . import operators as ops
 from .lattice import reference_values
 from .heap import retain_freed_memory
-from .neighbours import NeighbourList, Pairs, largest_square, pair_lists
+from .neighbours import NeighbourList, Pairs, largest_square, moved_pairs, pair_lists
 from .particles import DUMMY, FLUID, WALL, build_layout, wall_speed_bound
 from .pressure import MATRIX_OBSERVERS, NEEDS_DIVERGENCE, PRESSURE_SOLVERS, assemble_pattern, solve, unanchored
 from .surface import NEEDS_ASYMMETRY, NEEDS_COUNT, near_surface, splash_only_walls
@@ -271,7 +271,7 @@ class MpsSolver:
         self.timings["neighbours"] += time.perf_counter() - t0
         return pairs, small, rebuilt
 
-    def _collisions(self, pairs: Pairs, dt: float) -> bool:
+    def _collisions(self, pairs: Pairs, dt: float) -> np.ndarray:
         """Koshizuka et al. (1998) collision model: approaching pairs closer than
         ``collision_distance l0`` exchange normal momentum with restitution ``e``.
 
@@ -282,16 +282,17 @@ class MpsSolver:
         through the roof).  At 0.75 it is caught 0.56 l0 before the wall line, while a
         particle resting on a wall (l0 from it, 0.87 l0 when pressed) is not touched.
         ``pairs``: the small-radius pairs (both distances are at most l0, and the small
-        radius is above l0: case validation).  Returns True
-        if any velocity changed."""
+        radius is above l0: case validation).  Returns the fluid particles whose
+        velocity (and position) changed."""
+        none = np.zeros(0, dtype=np.intp)
         wide = max(self.cfg.wall_collision_distance, self.cfg.collision_distance) * self.l0
         k = np.flatnonzero(pairs.r < wide)
         if len(k) == 0:
-            return False
+            return none
         limit = np.where(pairs.j[k] >= self.n_fluid, self.cfg.wall_collision_distance, self.cfg.collision_distance)
         k = k[pairs.r[k] < limit * self.l0]
         if len(k) == 0:
-            return False
+            return none
         i, j = pairs.i[k], pairs.j[k]
         n = ops.rows(pairs.dx, k) / pairs.r[k, None]
         vn = ops.rowdot(ops.rows(self.velocity, j) - ops.rows(self.velocity, i), n)
@@ -303,9 +304,13 @@ class MpsSolver:
         du = ops.scatter(i, impulse, self.size)
         du -= ops.scatter(j[~rigid], impulse[~rigid], self.size)
         du[self.n_fluid:] = 0.0
+        if not approaching.any():
+            return none
         self.velocity[:self.n_fluid] += du[:self.n_fluid]
         self.position[:self.n_fluid] += dt * du[:self.n_fluid]
-        return bool(approaching.any())
+        # every particle of an approaching pair (rigid ones keep their motion)
+        touched = np.concatenate([i, j[~rigid]])
+        return np.unique(touched[touched < self.n_fluid])
 
     def _detect(self, small: Pairs) -> tuple:
         """``n*``, the asymmetry vector (None when the detector does not need it) and the
@@ -457,9 +462,9 @@ class MpsSolver:
         pairs, small, rebuilt = self._pairs(t_new)
         if self.cfg.collision:
             t0 = time.perf_counter()
-            if self._collisions(small, dt):
-                pairs, small = pair_lists(pairs.i, pairs.j, self.position, self.weight, self.re_s, self.re_l,
-                                          pairs.n_head)
+            moved = self._collisions(small, dt)
+            if len(moved):
+                pairs, small = moved_pairs(pairs, small, self.position, self.weight, self.re_s, self.re_l, moved)
             self.timings["operators"] += time.perf_counter() - t0
         if self.neighbours.prefetch_enabled:
             # the next step searches at its r* = r^{n+1} + dt' u*: predicted from this

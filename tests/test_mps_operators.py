@@ -395,6 +395,33 @@ def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight, chu
     assert small.w_lap is None   # the Laplacians run over the whole list
 
 
+@pytest.mark.parametrize("shift", [1e-4, 0.6], ids=["inside", "across"])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_moved_pairs_equal_pair_lists_after_a_few_particles_move(dim, shift):
+    """moved_pairs (after the collision model moves a few particles) gives exactly
+    pair_lists' arrays at the new positions: in place where no touched pair crosses the
+    small radius (a move of 1e-4 l0), and through pair_lists where one does
+    (a move of 0.6 l0); the untouched pairs and the list's indices stay as they were."""
+    from mps.neighbours import moved_pairs, pair_lists  # noqa: PLC0415
+    rng = np.random.default_rng(11)
+    pos = lattice(12 if dim == 2 else 7, dim) + rng.normal(0, 0.15 * L0, size=(12**2 if dim == 2 else 7**3, dim))
+    p = cKDTree(pos).query_pairs(4.31 * L0, output_type="ndarray")
+    i, j = p[:, 0].astype(np.intp), p[:, 1].astype(np.intp)
+    w = WEIGHTS["zhang-wan-2011"]
+    lap, small = pair_lists(i, j, pos, w, 2.1 * L0, 4.01 * L0)
+    moved = np.array([3, 40, 41])
+    pos = pos.copy()
+    direction = rng.normal(size=(len(moved), dim))
+    pos[moved] += shift * L0 * direction / np.linalg.norm(direction, axis=1, keepdims=True)
+    expected_lap, expected = pair_lists(i, j, pos, w, 2.1 * L0, 4.01 * L0)
+    crossed = len(expected.i) != len(small.i) or not np.array_equal(expected.index, small.index)
+    assert crossed == (shift > 0.1)
+    lap, small = moved_pairs(lap, small, pos, w, 2.1 * L0, 4.01 * L0, moved)
+    np.testing.assert_array_equal(lap.w_lap, expected_lap.w_lap)
+    for name in ("i", "j", "dx", "r2", "r", "w_small", "index"):
+        np.testing.assert_array_equal(getattr(small, name), getattr(expected, name), err_msg=name)
+
+
 def test_neighbour_list_puts_pairs_with_dummies_last():
     """tail_from: the pairs whose second particle is a dummy follow all the others, each
     part sorted by (i, j), and together they are the plain list's pairs."""
