@@ -19,8 +19,10 @@ def small_case(extra=()):
                                    # a limit far below any physical one, so that steps are taken again
                                    # (measured on this roll: 44 retries in 142 steps at 0.0005 l0, none at
                                    # 0.001 l0, where the step's pressure correction is about dt^2 g = 0.001 l0)
-                                   ["mps.max_correction_displacement=0.0005"]],
-                         ids=["default", "consistent", "prefetch", "retries"])
+                                   ["mps.max_correction_displacement=0.0005"],
+                                   # reused hierarchies refreshed: the rule's state restarts at a checkpoint
+                                   ["mps.preconditioner_refresh=true"]],
+                         ids=["default", "consistent", "prefetch", "retries", "refresh"])
 def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     case = small_case(extra)
     full = run_case(case, tmp_path / "full")
@@ -50,6 +52,8 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
     # the event counters survive the checkpoint: the resumed run reports the uninterrupted one's
     counters = ("wall_reflections", "isolated_steps", "rejected_steps", "pocket_particles_set_to_zero")
     assert {k: manifest["solver"][k] for k in counters} == {k: cut["solver"][k] for k in counters}
+    refreshes = manifest["solver"]["preconditioner_refreshes"]
+    assert (refreshes is None) == (not case.mps.preconditioner_refresh) and (refreshes is None or refreshes > 0)
     if "mps.max_correction_displacement=0.0005" in extra:
         assert manifest["solver"]["rejected_steps"] > 0
     # the liquid's volume record survives the checkpoint: first, lowest and last values alike
