@@ -47,6 +47,31 @@ def small_subset(pairs: Pairs) -> Pairs:
     return Pairs(pairs.i[k], pairs.j[k], rows(pairs.dx, k), pairs.r2[k], pairs.r[k], pairs.w_small[k], pairs.w_lap[k])
 
 
+def _distances(columns, i, j) -> np.ndarray:
+    """``|r_j - r_i|`` of the pairs (i, j), one coordinate column at a time."""
+    r = None
+    for column in columns:
+        diff = np.take(column, j)
+        diff -= np.take(column, i)
+        diff *= diff
+        if r is None:
+            r = diff
+        else:
+            r += diff
+    return np.sqrt(r, out=r)
+
+
+def _within(r: np.ndarray, weight, re_small: float) -> tuple[np.ndarray, np.ndarray]:
+    """The places of the distances ``r`` with a positive weight at the small radius, and
+    those weights."""
+    near = np.flatnonzero(r < re_small)
+    w_near = weight(r[near], re_small)
+    keep = np.flatnonzero(w_near > 0)
+    if len(keep) < len(near):
+        near, w_near = near[keep], w_near[keep]
+    return near, w_near
+
+
 def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = None) -> tuple[Pairs, Pairs]:
     """The list's pairs carrying only their Laplacian weights, and
     ``small_subset(make_pairs(...))`` less its Laplacian weights, without the full
@@ -62,7 +87,7 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     columns = [np.ascontiguousarray(positions[:, d]) for d in range(positions.shape[1])]
     w_lap = np.empty(m)
     near_parts, w_parts = [], []
-    r = diff = None
+    r = None
     # in blocks of PAIR_CHUNK pairs, so that the temporaries stay in the core's cache;
     # the same elementwise operations, so the same arrays whatever the block (tested).
     # Measured in one process, 4 calls each: the 0.75 mm dam break's list (2.3 million
@@ -70,27 +95,13 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     # (8.8 million) 218-227 against 153-157 ms (2^15 the same, 2^18 172-178)
     for a in range(0, m, PAIR_CHUNK):
         b = min(a + PAIR_CHUNK, m)
-        ia, ja = i[a:b], j[a:b]
-        r = None
-        for column in columns:
-            diff = np.take(column, ja)
-            diff -= np.take(column, ia)
-            diff *= diff
-            if r is None:
-                r = diff
-            else:
-                r += diff
-        np.sqrt(r, out=r)
-        near = np.flatnonzero(r < re_small)
-        w_near = weight(r[near], re_small)
-        keep = np.flatnonzero(w_near > 0)
-        if len(keep) < len(near):
-            near, w_near = near[keep], w_near[keep]
+        r = _distances(columns, i[a:b], j[a:b])
+        near, w_near = _within(r, weight, re_small)
         near += a
         near_parts.append(near)
         w_parts.append(w_near)
         w_lap[a:b] = weight(r, re_lap)
-    del r, diff
+    del r
     near = np.concatenate(near_parts) if near_parts else np.zeros(0, dtype=np.intp)
     w_near = np.concatenate(w_parts) if w_parts else np.zeros(0)
     del near_parts, w_parts
@@ -119,23 +130,9 @@ def moved_pairs(pairs: Pairs, small: Pairs, positions, weight, re_small, re_lap,
     touched = np.flatnonzero(flag[pairs.i] | flag[pairs.j])
     if len(touched) == 0:
         return pairs, small
-    ti, tj = pairs.i[touched], pairs.j[touched]
-    r = None
-    for d in range(positions.shape[1]):
-        column = np.ascontiguousarray(positions[:, d])
-        diff = np.take(column, tj)
-        diff -= np.take(column, ti)
-        diff *= diff
-        if r is None:
-            r = diff
-        else:
-            r += diff
-    np.sqrt(r, out=r)
-    near = np.flatnonzero(r < re_small)
-    w_near = weight(r[near], re_small)
-    keep = np.flatnonzero(w_near > 0)
-    if len(keep) < len(near):
-        near, w_near = near[keep], w_near[keep]
+    columns = [np.ascontiguousarray(positions[:, d]) for d in range(positions.shape[1])]
+    r = _distances(columns, pairs.i[touched], pairs.j[touched])
+    near, w_near = _within(r, weight, re_small)
     # the touched pairs that pair_lists puts in the small subset, before and now
     place = np.searchsorted(small.index, touched)
     place = np.minimum(place, len(small.index) - 1) if len(small.index) else place
