@@ -1078,16 +1078,18 @@ class AmgCg:
         the triangles of the matrix being solved, the whole matrix, not the sparsified
         one the hierarchy was built from; the transfers and the coarse levels stay as
         built.  The V-cycle stays symmetric (a forward sweep and a backward sweep of one
-        matrix around a Galerkin coarse correction), so CG still applies.  Measured
+        matrix around a fixed coarse correction, the Galerkin one of the matrix it was
+        built from), so CG still applies.  Measured
         2026-12-24 on nine consecutive systems of the developed 1 m dam break
         (``re_laplacian`` 2.1, rows of 13 entries; 21,604 unknowns; script, one
         process): 14-15 CG iterations with a hierarchy built from the system itself, 45-56
         with one built a step earlier, 19-23 with that one refreshed, and 19-24 with a
         hierarchy up to nine steps old refreshed: the stale part of an aged hierarchy
         is its finest smoother, not its aggregates or coarse operators.  A build took
-        46-50 ms, a refresh 8-11 ms, a CG iteration about 1.7 ms.  (At the thesis's 4.01
-        l0 the whole matrix's rows hold 49 entries against the sparsified ones' fewer, and
-        an earlier refresh from it cost as much as it saved: performance.md.)"""
+        46-50 ms, a refresh 8-11 ms, a CG iteration about 1.7 ms.  At the thesis's 4.01
+        l0 it pays too (the 1 m dam break's second with the dam-break settings 180.2
+        against 211.8 s); on a small problem, whose builds are cheap, it does not
+        (spheric10-lateral-water at 10 mm: 61.7 against 49.9 s): performance.md."""
         level = self.ml.levels[0]
         if getattr(level, "lower", None) is None or len(self.ml.levels) == 1:
             return
