@@ -83,6 +83,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             wall = time.perf_counter() - t0
             t_end, builds = solver.t, solver.neighbours.builds
             rebuilds = solver.solver_rebuilds
+            refreshes = getattr(solver.linear_solver, "refreshes", None) if case.mps.preconditioner_refresh else None
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             # the matrix for the product's price comes from one more, untimed, step: kept
             # through the timed ones, each step's matrix lived on while the next step
@@ -106,6 +107,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "neighbour_builds": builds, "solver_rebuilds": rebuilds,
             # mps.neighbour_prefetch: lists taken from a search started ahead (in builds)
             "neighbour_prefetched": solver.neighbours.prefetched if case.mps.neighbour_prefetch else None,
+            # mps.preconditioner_refresh: reused hierarchies whose finest level was refreshed
+            "solver_refreshes": refreshes,
             # mps.max_correction_displacement: steps taken again with half the step (their
             # first attempts' time is in the wall time; steps counts the steps taken)
             "rejected_steps": solver.rejected_steps,
@@ -265,6 +268,8 @@ def markdown(result: dict) -> str:
                           f"{r['steps'] + r['warmup_steps']} steps"
                           + (f" ({r['neighbour_prefetched']} lists prefetched)" if r.get("neighbour_prefetched") is not None
                              else "")
+                          + (f" ({r['solver_refreshes']} reused hierarchies refreshed)"
+                             if r.get("solver_refreshes") is not None else "")
                           + (f"; {r['rejected_steps']} step{'s' if r['rejected_steps'] > 1 else ''} taken again with half the step"
                              if r.get("rejected_steps")
                              else "") for r in result["mps"])]

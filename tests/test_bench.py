@@ -296,3 +296,17 @@ def test_bench_mps_simulate_times_steps_to_a_simulated_time(tmp_path):
     assert "timed from the warm-up until t = 0.02 s" in (tmp_path / "bench.md").read_text()
     assert main(["bench", "mps", "hydrostatic", "--simulate", "0", "--out", str(tmp_path / "b")]) != 0
     assert main(["bench", "vof", "hydrostatic", "--simulate", "0.1", "--out", str(tmp_path / "c")]) != 0
+    assert row["solver_refreshes"] is None
+
+
+def test_bench_mps_counts_refreshed_hierarchies(tmp_path):
+    """With mps.preconditioner_refresh the row counts the reused hierarchies whose finest
+    level was refreshed (a two-level hierarchy: 700-odd unknowns at 3 mm), and bench.md
+    says so."""
+    code = main(["bench", "mps", "dambreak-martin-moyce", "--resolutions", "0.003", "--simulate", "0.01",
+                 "--set", "mps.preconditioner_refresh=true", "--out", str(tmp_path)])
+    assert code == 0
+    row = json.loads((tmp_path / "bench.json").read_text())["mps"][0]
+    assert row["solver_refreshes"] > 0
+    assert row["solver_refreshes"] + row["solver_rebuilds"] <= row["steps"] + row["warmup_steps"] + row["rejected_steps"]
+    assert f"({row['solver_refreshes']} reused hierarchies refreshed)" in (tmp_path / "bench.md").read_text()
