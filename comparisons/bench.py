@@ -83,7 +83,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             wall = time.perf_counter() - t0
             t_end, builds = solver.t, solver.neighbours.builds
             rebuilds = solver.solver_rebuilds
-            refreshes = getattr(solver.linear_solver, "refreshes", None) if case.mps.preconditioner_refresh else None
+            refreshes = solver.solver_refreshes
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             # the matrix for the product's price comes from one more, untimed, step: kept
             # through the timed ones, each step's matrix lived on while the next step

@@ -133,10 +133,11 @@ def moved_pairs(pairs: Pairs, small: Pairs, positions, weight, re_small, re_lap,
     columns = [np.ascontiguousarray(positions[:, d]) for d in range(positions.shape[1])]
     r = _distances(columns, pairs.i[touched], pairs.j[touched])
     near, w_near = _within(r, weight, re_small)
+    if len(small.index) == 0:
+        return pair_lists(pairs.i, pairs.j, positions, weight, re_small, re_lap, pairs.n_head)
     # the touched pairs that pair_lists puts in the small subset, before and now
-    place = np.searchsorted(small.index, touched)
-    place = np.minimum(place, len(small.index) - 1) if len(small.index) else place
-    was = (small.index[place] == touched) if len(small.index) else np.zeros(len(touched), dtype=bool)
+    place = np.minimum(np.searchsorted(small.index, touched), len(small.index) - 1)
+    was = small.index[place] == touched
     now = np.zeros(len(touched), dtype=bool)
     now[near] = True
     if not np.array_equal(was, now):

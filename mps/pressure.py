@@ -1069,9 +1069,10 @@ class AmgCg:
         """The hierarchy's V-cycle as an operator (:func:`cycle_operator`)."""
         return cycle_operator(self.ml)
 
-    def _smoothed_matrix(self, matrix) -> sp.csr_matrix:
-        """The whole matrix whose triangles the finest level's sweeps take (``refresh``)."""
-        return matrix.tocsr() if isinstance(matrix, SymmetricMatrix) else sp.csr_matrix(matrix, copy=True)
+    def _hierarchy_matrix(self, matrix):
+        """The matrix the hierarchy is built from and its finest level refreshed with: the
+        system's own."""
+        return matrix
 
     def _refresh(self, matrix) -> None:
         """``mps.preconditioner_refresh``: the finest level of a reused hierarchy sweeps
@@ -1095,10 +1096,12 @@ class AmgCg:
             return
         level.lower = level.upper = level.diag = None
         self.refreshes += 1
-        if isinstance(matrix, SymmetricMatrix):
-            level.lower, level.upper, level.diag = half_triangles(matrix.upper, matrix.diag)
+        fine = self._hierarchy_matrix(matrix)
+        if isinstance(fine, SymmetricMatrix):
+            level.lower, level.upper, level.diag = half_triangles(fine.upper, fine.diag)
         else:
-            level.lower, level.upper, level.diag = triangles(self._smoothed_matrix(matrix))
+            # triangles takes the matrix's arrays over: never the caller's own
+            level.lower, level.upper, level.diag = triangles(sp.csr_matrix(fine, copy=True) if fine is matrix else fine)
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
@@ -1143,15 +1146,12 @@ class AmgBicgstab(AmgCg):
     name = "amg-bicgstab"
     krylov = staticmethod(_bicgstab)
 
-    def _build(self, matrix):
-        if not isinstance(matrix, SymmetricMatrix):
-            matrix = ((matrix + matrix.T) * 0.5).tocsr()
-        super()._build(matrix)
+    def _hierarchy_matrix(self, matrix):
+        """The system's symmetric part, for the build and the refresh alike."""
+        return matrix if isinstance(matrix, SymmetricMatrix) else ((matrix + matrix.T) * 0.5).tocsr()
 
-    def _smoothed_matrix(self, matrix) -> sp.csr_matrix:
-        if isinstance(matrix, SymmetricMatrix):
-            return matrix.tocsr()
-        return ((matrix + matrix.T) * 0.5).tocsr()
+    def _build(self, matrix):
+        super()._build(self._hierarchy_matrix(matrix))
 
 
 class _NoSetupKept:

@@ -188,8 +188,7 @@ class MpsRun:
                        "neighbour_prefetches": s.neighbours.prefetches if self.case.mps.neighbour_prefetch else None,
                        "neighbour_prefetched": s.neighbours.prefetched if self.case.mps.neighbour_prefetch else None,
                        "preconditioner_builds": s.solver_rebuilds,
-                       "preconditioner_refreshes": getattr(s.linear_solver, "refreshes", None)
-                       if self.case.mps.preconditioner_refresh else None,
+                       "preconditioner_refreshes": s.solver_refreshes,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        # first-order-consistent only: unknown rows that kept the standard model
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),

@@ -142,6 +142,12 @@ class MpsSolver:
         called the solver (the consistent equation solves through it too)."""
         return self.linear_solver.rebuilds
 
+    @property
+    def solver_refreshes(self) -> int | None:
+        """Reused hierarchies whose finest level was refreshed so far
+        (``mps.preconditioner_refresh``; None without it)."""
+        return self.linear_solver.refreshes if self.cfg.preconditioner_refresh else None
+
     # ------------------------------------------------------------------ set-up
     def reset(self, t: float) -> None:
         """Initial state: fluid at rest with hydrostatic pressure as the first guess."""
@@ -297,6 +303,8 @@ class MpsSolver:
         n = ops.rows(pairs.dx, k) / pairs.r[k, None]
         vn = ops.rowdot(ops.rows(self.velocity, j) - ops.rows(self.velocity, i), n)
         approaching = vn < 0
+        if not approaching.any():
+            return none
         i, j, n, vn = i[approaching], j[approaching], n[approaching], vn[approaching]
         rigid = j >= self.n_fluid
         factor = (1 + self.cfg.collision_restitution) * np.where(rigid, 1.0, 0.5)
@@ -304,8 +312,6 @@ class MpsSolver:
         du = ops.scatter(i, impulse, self.size)
         du -= ops.scatter(j[~rigid], impulse[~rigid], self.size)
         du[self.n_fluid:] = 0.0
-        if not approaching.any():
-            return none
         self.velocity[:self.n_fluid] += du[:self.n_fluid]
         self.position[:self.n_fluid] += dt * du[:self.n_fluid]
         # every particle of an approaching pair (rigid ones keep their motion)
