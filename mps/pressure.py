@@ -613,15 +613,23 @@ def cycle_operator(ml) -> spla.LinearOperator:
 def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
     level = ml.levels[lvl]
     lower = getattr(level, "lower", None)
+    whole = getattr(level, "whole", None)
     if lower is None:
         A = level.A
         level.presmoother(A, x, b)
         residual = b - A @ x
     else:
-        upper, diag, n = level.upper, level.diag, len(x)
+        n = len(x)
         level.sweep(lower.indptr, lower.indices, lower.data, x, b, 0, n, 1)
-        residual = diag * x
-        residual -= upper @ x
+        if whole is None:
+            upper, diag = level.upper, level.diag
+            residual = diag * x
+            residual -= upper @ x
+        else:
+            # a refreshed level (AmgCg._refresh): (D + L) x = b after the sweep, so
+            # b - A x = -U x, the strict half's product
+            residual = level.strict @ x
+            np.negative(residual, out=residual)
     coarse_b = level.R @ residual
     coarse_x = np.zeros_like(coarse_b)
     if lvl == len(ml.levels) - 2:
@@ -631,11 +639,15 @@ def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
     x += (level.P if lower is None else level.interpolation) @ coarse_x
     if lower is None:
         level.postsmoother(A, x, b)
-    else:
+    elif whole is None:
         rhs = diag * x
         rhs += b
         rhs -= lower @ x
         level.sweep(upper.indptr, upper.indices, upper.data, x, rhs, n - 1, -1, -1)
+    else:
+        # the backward sweep of the whole matrix on b: the same update as D + U's on
+        # b - L x, in one pass over each row (to round-off)
+        level.sweep(whole.indptr, whole.indices, whole.data, x, b, n - 1, -1, -1)
 
 
 def csr_levels(ml) -> None:
@@ -694,9 +706,11 @@ def _owner(array: np.ndarray) -> np.ndarray:
 
 
 def level_matrix(level) -> sp.csr_matrix:
-    """A hierarchy level's matrix, also after :func:`split_levels`."""
+    """A hierarchy level's matrix, also after :func:`split_levels` and a refresh."""
     if getattr(level, "lower", None) is None:
         return level.A
+    if getattr(level, "whole", None) is not None:
+        return level.whole
     full = (level.lower + level.upper - sp.diags_array(level.diag)).tocsr()
     full.sort_indices()
     return full
@@ -788,29 +802,37 @@ def half_triangles(upper: sp.csr_matrix, diag: np.ndarray):
     Measured 2026-12-24 on a system of the developed 1 m dam break at ``re_laplacian``
     2.1 (21,604 rows, 13 entries a row; script, one process): see
     :meth:`AmgCg._refresh`."""
-    n = upper.shape[0]
     if not upper.has_sorted_indices:
         upper = upper.sorted_indices()
+    du = _with_diagonal(upper, diag, reverse=True)
+    return half_lower(upper, diag), du, np.array(diag, dtype=np.float64)
 
-    def with_diagonal(indptr, cols, vals, reverse: bool):
-        count = np.diff(indptr)
-        ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(count + 1, out=ptr[1:])
-        size = int(indptr[-1])
-        if reverse:   # entry p of row r goes to ptr[r] + (indptr[r + 1] - 1 - p)
-            dst = np.repeat(ptr[:-1] + indptr[1:] - 1, count) - np.arange(size)
-        else:         # to ptr[r] + (p - indptr[r])
-            dst = np.repeat(ptr[:-1] - indptr[:-1], count) + np.arange(size)
-        out_cols = np.empty(int(ptr[-1]), dtype=cols.dtype)
-        out_vals = np.empty(int(ptr[-1]), dtype=np.float64)
-        out_cols[dst], out_vals[dst] = cols[:size], vals[:size]
-        out_cols[ptr[1:] - 1], out_vals[ptr[1:] - 1] = np.arange(n, dtype=cols.dtype), diag
-        return sp.csr_matrix((out_vals, out_cols, ptr.astype(indptr.dtype)), shape=(n, n))
 
-    du = with_diagonal(upper.indptr, upper.indices, upper.data, reverse=True)
-    lt = upper.T.tocsr()
-    dl = with_diagonal(lt.indptr, lt.indices, lt.data, reverse=False)
-    return dl, du, np.array(diag, dtype=np.float64)
+def half_lower(upper: sp.csr_matrix, diag: np.ndarray) -> sp.csr_matrix:
+    """``D + L`` of the matrix ``D + U + U^T`` held as its strict half ``U``:
+    :func:`half_triangles`' first triangle, alone."""
+    return _with_diagonal(upper.T.tocsr(), diag, reverse=False)
+
+
+def _with_diagonal(half: sp.csr_matrix, diag: np.ndarray, reverse: bool) -> sp.csr_matrix:
+    """A strict triangle in CSR (columns ascending in each row) with the diagonal
+    placed last in each row: after the row's entries (``D + L``), or, with
+    ``reverse``, after them in descending order (``D + U`` as :func:`triangles` holds it)."""
+    n = half.shape[0]
+    indptr, cols, vals = half.indptr, half.indices, half.data
+    count = np.diff(indptr)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(count + 1, out=ptr[1:])
+    size = int(indptr[-1])
+    if reverse:   # entry p of row r goes to ptr[r] + (indptr[r + 1] - 1 - p)
+        dst = np.repeat(ptr[:-1] + indptr[1:] - 1, count) - np.arange(size)
+    else:         # to ptr[r] + (p - indptr[r])
+        dst = np.repeat(ptr[:-1] - indptr[:-1], count) + np.arange(size)
+    out_cols = np.empty(int(ptr[-1]), dtype=cols.dtype)
+    out_vals = np.empty(int(ptr[-1]), dtype=np.float64)
+    out_cols[dst], out_vals[dst] = cols[:size], vals[:size]
+    out_cols[ptr[1:] - 1], out_vals[ptr[1:] - 1] = np.arange(n, dtype=cols.dtype), diag
+    return sp.csr_matrix((out_vals, out_cols, ptr.astype(indptr.dtype)), shape=(n, n))
 
 
 def spectral_radius_scaled(matrix: sp.csr_matrix, diag: np.ndarray, steps: int = 30) -> float:
@@ -1090,28 +1112,42 @@ class AmgCg:
         46-50 ms, a refresh 8-11 ms, a CG iteration about 1.7 ms.  At the thesis's 4.01
         l0 it pays too (the 1 m dam break's second with the dam-break settings 180.2
         against 211.8 s); on a small problem, whose builds are cheap, it does not
-        (spheric10-lateral-water at 10 mm: 61.7 against 49.9 s): performance.md."""
+        (spheric10-lateral-water at 10 mm: 61.7 against 49.9 s): performance.md.
+
+        Returns the matrix for the Krylov method's products: for a half-stored
+        system (:class:`SymmetricMatrix`) the whole matrix in CSR, ``(D + L) + U``
+        from the refreshed ``D + L`` (the entries of one row are consecutive, where the
+        half product reads every row twice: on that system 1.2-1.3 ms to form it, and
+        a product of 0.23-0.30 against 0.45 ms, so that a solve of 20 iterations gains
+        about 3.5 ms), else ``matrix`` itself."""
         level = self.ml.levels[0]
         if getattr(level, "lower", None) is None or len(self.ml.levels) == 1:
-            return
-        level.lower = level.upper = level.diag = None
+            return matrix
+        level.lower = level.upper = level.diag = level.whole = level.strict = None
         self.refreshes += 1
         fine = self._hierarchy_matrix(matrix)
-        if isinstance(fine, SymmetricMatrix):
-            level.lower, level.upper, level.diag = half_triangles(fine.upper, fine.diag)
-        else:
-            # triangles takes the matrix's arrays over: never the caller's own
-            level.lower, level.upper, level.diag = triangles(sp.csr_matrix(fine, copy=True) if fine is matrix else fine)
+        if isinstance(fine, SymmetricMatrix):   # the system itself (_hierarchy_matrix)
+            upper = fine.upper if fine.upper.has_sorted_indices else fine.upper.sorted_indices()
+            level.lower = half_lower(upper, fine.diag)
+            # no entry of D + L and U shares a place: the sum is the whole matrix, its
+            # columns ascending (tested); the level sweeps it backward (_descend)
+            level.whole, level.strict = level.lower + upper, upper
+            return level.whole
+        # triangles takes the matrix's arrays over: never the caller's own
+        level.lower, level.upper, level.diag = triangles(sp.csr_matrix(fine, copy=True) if fine is matrix else fine)
+        return matrix
 
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
         rebuilt = self.ml is None or self.age >= self.reuse or self.excess >= self.BUILD_IN_ITERATIONS
+        product = matrix   # the same matrix, perhaps stored for faster products (_refresh)
         if rebuilt:
             self._build(matrix)
         elif self.refresh:
-            self._refresh(matrix)
+            product = self._refresh(matrix)
         t1 = time.perf_counter()
-        x, it, res, info = self.krylov(matrix, rhs, x0, self.preconditioner(), tol, maxiter)
+        x, it, res, info = self.krylov(product, rhs, x0, self.preconditioner(), tol, maxiter)
+        del product
         if rebuilt:
             # with refresh, a reused hierarchy's iterations jump at its first reuse and then
             # stay (the docstring of _refresh): a build buys back only what they grow

@@ -365,7 +365,13 @@ class MpsSolver:
         matrix = assemble_pattern(pattern, pi, pj, w, unknown, diag_extra, coefficient)
         if self.walls.shares_viscosity_pairs:
             self._last_system = (pattern, w)
-        pockets = unanchored(matrix, unknown[:n], near=self.walls.graph_pairs(small))
+        # the small pairs' sparser graph first (unanchored) only where it is sparser: at
+        # re_laplacian = re_number_density the matrix's graph is those pairs' graph
+        # (between two unknowns), and its components are found directly (measured
+        # 2026-12-24 on a system of the developed 1 m dam break at 2.1 l0, script, one
+        # process: 3.4-4.3 against 6.1-6.7 ms a call; the same pockets either way)
+        near = self.walls.graph_pairs(small) if self.re_l > self.re_s else None
+        pockets = unanchored(matrix, unknown[:n], near=near)
         if pockets.any():
             # a pocket of unknowns with no free-surface neighbour makes the system singular
             # (only pressure differences are defined there): it is treated as splash, P = 0

@@ -674,6 +674,37 @@ def test_half_triangles_are_the_whole_matrix_triangles():
     np.testing.assert_array_equal(*results)
 
 
+def test_refresh_hands_cg_the_whole_matrix_of_the_half_stored_system():
+    """A refreshed hierarchy hands CG the system as one CSR matrix, (D + L) + U: the
+    entries of D + U + U^T exactly (SymmetricMatrix.tocsr's arrays), and the solve
+    through it converges to the tolerance on the half-stored system itself."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import AmgCg, SymmetricMatrix  # noqa: PLC0415
+    k = 40   # a 2D five-point Laplacian with Dirichlet rows, 1,600 unknowns: three levels
+    lap = sp.kronsum(sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k)),
+                     sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k))).tocsr()
+    rng = np.random.default_rng(7)
+    systems = []
+    for _ in range(2):
+        upper = sp.triu(lap, k=1).tocsr()
+        upper.data *= 1 + 0.2 * rng.random(upper.nnz)   # the next step's weights
+        diag = -(np.asarray((upper + upper.T).sum(axis=1)).ravel()) + 0.05
+        systems.append(SymmetricMatrix(upper, diag))
+    solver = AmgCg(refresh=True)
+    b = rng.standard_normal(k * k)
+    solver(systems[0], b, np.zeros_like(b), 1e-10, 500)
+    assert len(solver.ml.levels) > 1
+    product = solver._refresh(systems[1])
+    whole = systems[1].tocsr()
+    assert isinstance(product, sp.csr_matrix) and product.has_sorted_indices
+    for key in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(product, key), getattr(whole, key))
+    x, info, flag = solver(systems[1], b, np.zeros_like(b), 1e-10, 500)
+    assert flag == 0 and not info.rebuilt and solver.refreshes == 2
+    # the residual on the half-stored system, against the tolerance asked for
+    assert np.linalg.norm(b - systems[1] @ x) <= 1.01e-10 * np.linalg.norm(b)
+
+
 def test_amg_reused_hierarchy_that_fails_is_replaced_in_the_same_solve(monkeypatch):
     solver, solve, builds = _scripted_amg(monkeypatch, [(10, 0), (500, 1), (4, 0)])
     solve()                                   # builds, 10 iterations
