@@ -593,7 +593,10 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
     Gauss-Seidel kernel on each triangle with its diagonal: the forward sweep from the
     zero guess reads only ``D + L`` (the upper entries meet zeros), the residual after
     it is ``b - A x = -U x = D x - (D + U) x``, and the backward sweep is a
-    Gauss-Seidel sweep of ``D + U`` on ``b - L x``.  The same cycle to round-off.
+    Gauss-Seidel sweep of ``D + U`` on ``b - L x``.  The same cycle to round-off.  A
+    level refreshed from a half-stored system (:meth:`AmgCg._refresh`) holds ``D + L``,
+    ``U`` and the whole matrix instead: its residual is ``-U x`` and its backward sweep
+    the whole matrix's on ``b``, the same cycle to round-off again.
     """
     levels = ml.levels
     b = np.asarray(b, dtype=np.float64)   # pyamg's smoothers need the matrices' dtype
@@ -1096,7 +1099,7 @@ class AmgCg:
         system's own."""
         return matrix
 
-    def _refresh(self, matrix) -> None:
+    def _refresh(self, matrix):
         """``mps.preconditioner_refresh``: the finest level of a reused hierarchy sweeps
         the triangles of the matrix being solved, the whole matrix, not the sparsified
         one the hierarchy was built from; the transfers and the coarse levels stay as
@@ -1114,12 +1117,16 @@ class AmgCg:
         against 211.8 s); on a small problem, whose builds are cheap, it does not
         (spheric10-lateral-water at 10 mm: 61.7 against 49.9 s): performance.md.
 
-        Returns the matrix for the Krylov method's products: for a half-stored
-        system (:class:`SymmetricMatrix`) the whole matrix in CSR, ``(D + L) + U``
-        from the refreshed ``D + L`` (the entries of one row are consecutive, where the
-        half product reads every row twice: on that system 1.2-1.3 ms to form it, and
-        a product of 0.23-0.30 against 0.45 ms, so that a solve of 20 iterations gains
-        about 3.5 ms), else ``matrix`` itself."""
+        A half-stored system (:class:`SymmetricMatrix`, the usual one) gives the level
+        ``D + L`` (the forward sweep), the whole matrix in CSR, ``(D + L) + U`` (the
+        backward sweep on ``b``, one pass over each row where ``D + U`` on ``b - L x``
+        takes a product and a sweep), and ``U`` itself (the residual after the forward
+        sweep, ``-U x``); no ``D + U`` is formed.  The whole matrix is returned for the
+        Krylov method's products, where the half product reads each row twice (on one of
+        those systems 0.23-0.30 against 0.45 ms a product; 1.2-1.3 ms to form it); else
+        ``matrix`` itself.  In one process, interleaved with the triangles' cycle and the
+        half product on the nine captured systems (2026-12-24, eight rounds), a refreshed
+        solve took 0.84-0.93 of the time (median 0.873), the same 23.0 iterations."""
         level = self.ml.levels[0]
         if getattr(level, "lower", None) is None or len(self.ml.levels) == 1:
             return matrix

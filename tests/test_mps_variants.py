@@ -699,6 +699,19 @@ def test_refresh_hands_cg_the_whole_matrix_of_the_half_stored_system():
     assert isinstance(product, sp.csr_matrix) and product.has_sorted_indices
     for key in ("indptr", "indices", "data"):
         np.testing.assert_array_equal(getattr(product, key), getattr(whole, key))
+    # the refreshed level's cycle (residual -U x, the whole matrix's backward sweep) is
+    # the triangles' cycle of the same matrix, to round-off (1e-12 of the largest entry)
+    from mps.pressure import triangles, v_cycle  # noqa: PLC0415
+    mine = v_cycle(solver.ml, b)
+    level = solver.ml.levels[0]
+    saved = level.lower, level.whole, level.strict
+    level.lower, level.upper, level.diag = triangles(systems[1].tocsr())
+    level.whole = level.strict = None
+    theirs = v_cycle(solver.ml, b)
+    np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12 * np.abs(theirs).max())
+    assert not np.array_equal(mine, np.zeros_like(mine))
+    level.lower, level.whole, level.strict = saved
+    level.upper = level.diag = None
     x, info, flag = solver(systems[1], b, np.zeros_like(b), 1e-10, 500)
     assert flag == 0 and not info.rebuilt and solver.refreshes == 2
     # the residual on the half-stored system, against the tolerance asked for
