@@ -804,7 +804,8 @@ def half_triangles(upper: sp.csr_matrix, diag: np.ndarray):
     explicit zeros it may keep, which a Gauss-Seidel sweep adds as nothing (tested).
     Measured 2026-12-24 on a system of the developed 1 m dam break at ``re_laplacian``
     2.1 (21,604 rows, 13 entries a row; script, one process): see
-    :meth:`AmgCg._refresh`."""
+    :meth:`AmgCg._refresh`, which now forms ``D + L`` alone (:func:`half_lower`) and
+    the whole matrix instead of ``D + U``."""
     if not upper.has_sorted_indices:
         upper = upper.sorted_indices()
     du = _with_diagonal(upper, diag, reverse=True)
