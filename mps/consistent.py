@@ -195,14 +195,14 @@ class ConsistentEquation:
         if first_moment:
             # first moments b_i = sum_j w_ij (r_j - r_i), from the weights' matrix (the
             # diagonal slots hold zero in it)
-            b = weights @ s.position - row_sum[:, None] * s.position[:nf]
+            b = weights @ s.position - ops.row_scaled(s.position[:nf], times=row_sum)
             # the consistency term r_ij . <grad P>_i summed with the weights, b_i . C_i G_i P,
             # with the corrected gradient (G P)_i = D/n0 sum_j (P_j - P_i) (r_j - r_i) w_ij /
             # r_ij^2 over the small radius (every rigid particle within it of a fluid particle
             # is wet, hence defined).  Per pair: b_i . C_i (r_j - r_i) D/n0 w / r^2 in row i,
             # the same with the roles swapped (and r_i - r_j) in a fluid j's row
             weight = np.einsum("na,nab->nb", b, ops.correction_matrix(small, s.ref.n0, size, nf))
-            unit = small.dx * (small.w_small / small.r2 * (dim / s.ref.n0))[:, None]
+            unit = ops.row_scaled(small.dx, times=small.w_small / small.r2 * (dim / s.ref.n0))
             si, sj = small.i, small.j
             fl = sj < nf
             t_i = ops.rowdot(ops.rows(weight, si), unit)

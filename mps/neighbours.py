@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .operators import rowdot, rows
+from .operators import column_max, column_min, rowdot, rows
 
 
 @dataclass
@@ -365,9 +365,9 @@ class NeighbourList:
         skin, where the plain test (no particle moved by half the skin) rebuilds it
         after half of that."""
         dim = positions.shape[1]
-        origin = positions.min(axis=0)
+        origin = column_min(positions)
         cell = np.floor((positions - origin) / self.radius).astype(np.int64)
-        shape = cell.max(axis=0) + 1
+        shape = column_max(cell) + 1
         flat = np.ravel_multi_index(tuple(cell.T), tuple(shape))
         order = np.argsort(flat, kind="stable")
         flat = flat[order]

@@ -26,6 +26,46 @@ def rowdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def row_scaled(a: np.ndarray, over: np.ndarray | None = None, times: np.ndarray | None = None) -> np.ndarray:
+    """``a / over[:, None] * times[:, None]`` for an (M, D) array and (M,) factors
+    (either may be None), one column at a time: the same operations in the same order,
+    so the same result bit for bit (tested).  NumPy broadcasts an (M, 1) operand over
+    rows of D = 2 or 3 elements with an inner loop per row: measured on the 131,905
+    small pairs of the developed 1 m dam break (one process), ``dx / r2[:, None] *
+    w[:, None]`` took 2.85 ms, this 0.29 ms."""
+    out = np.empty(a.shape, dtype=np.result_type(a, *(f for f in (over, times) if f is not None)))
+    for d in range(a.shape[1]):
+        column = out[:, d]
+        if over is not None:
+            np.divide(a[:, d], over, out=column)
+            if times is not None:
+                column *= times
+        elif times is not None:
+            np.multiply(a[:, d], times, out=column)
+        else:
+            column[:] = a[:, d]
+    return out
+
+
+def row_norm(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(a, axis=1)`` of an (M, D) array, bit for bit (the same squares
+    summed in the same order), several times faster: NumPy reduces rows of D = 2 or 3
+    elements with a loop per row (measured on 25,000 rows of 2, one process: 914
+    against 79 us)."""
+    return np.sqrt(rowdot(a, a))
+
+
+def column_min(a: np.ndarray) -> np.ndarray:
+    """``a.min(axis=0)`` of an (M, D) array, a column at a time (the reduction over
+    rows of D elements took 1.3 ms on 20,000 x 2, a column's 25 us)."""
+    return np.array([a[:, d].min() for d in range(a.shape[1])], dtype=a.dtype)
+
+
+def column_max(a: np.ndarray) -> np.ndarray:
+    """``a.max(axis=0)``, as :func:`column_min`."""
+    return np.array([a[:, d].max() for d in range(a.shape[1])], dtype=a.dtype)
+
+
 def scatter(index: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
     """``out[k] = sum(values[index == k])`` for 1-D or (M, D) values."""
     if values.ndim == 1:
@@ -77,7 +117,7 @@ def laplacian(pairs, field: np.ndarray, n0_laplacian: float, lam: float, size: i
 
 def asymmetry(pairs, n0: float, size: int) -> np.ndarray:
     """``F_i = D/n0 sum (r_i - r_j)/|r_ij| w_ij`` (2-18), the free-surface vector."""
-    term = pairs.dx / pairs.r[:, None] * pairs.w_small[:, None]
+    term = row_scaled(pairs.dx, over=pairs.r, times=pairs.w_small)
     dim = pairs.dx.shape[1]
     return dim / n0 * (scatter(pairs.j, term, size) - scatter(pairs.i, term, size))
 
@@ -87,13 +127,13 @@ def _unit_over_r(pairs) -> np.ndarray:
     """``r_ij w_ij / |r_ij|^2`` of every pair, computed once for a set of pairs (the
     gradient and the shifting of a step take the same pairs' offsets)."""
     if pairs.unit_over_r is None:
-        pairs.unit_over_r = pairs.dx / pairs.r2[:, None] * pairs.w_small[:, None]
+        pairs.unit_over_r = row_scaled(pairs.dx, over=pairs.r2, times=pairs.w_small)
     return pairs.unit_over_r
 
 
 def gradient_naive(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
     """``D/n0 sum (P_j - P_i) r_ij/|r_ij|^2 w_ij`` (2-9).  Pairs can attract: unstable."""
-    term = (pressure[pairs.j] - pressure[pairs.i])[:, None] * _unit_over_r(pairs)
+    term = row_scaled(_unit_over_r(pairs), times=pressure[pairs.j] - pressure[pairs.i])
     dim = pairs.dx.shape[1]
     return dim / n0 * (scatter(pairs.i, term, size) + scatter(pairs.j, term, size))
 
@@ -123,7 +163,7 @@ def gradient_koshizuka_1998(pairs, pressure: np.ndarray, n0: float, size: int) -
 def gradient_tanaka_masunaga_2010(pairs, pressure: np.ndarray, n0: float, size: int) -> np.ndarray:
     """``D/n0 sum (P_j + P_i) r_ij/|r_ij|^2 w_ij`` (2-11): repulsive and momentum
     conserving (Tanaka & Masunaga 2010); MLParticle-SJTU's choice."""
-    term = (pressure[pairs.j] + pressure[pairs.i])[:, None] * _unit_over_r(pairs)
+    term = row_scaled(_unit_over_r(pairs), times=pressure[pairs.j] + pressure[pairs.i])
     dim = pairs.dx.shape[1]
     return dim / n0 * (scatter(pairs.i, term, size) - scatter(pairs.j, term, size))
 
@@ -144,7 +184,7 @@ def correction_matrix(pairs, n0: float, size: int, rows_needed: int | None = Non
     rows_needed = size if rows_needed is None else rows_needed
     # the unique components of the symmetric outer product only (3 in 2D, 6 in 3D)
     upper = [(a, b) for a in range(dim) for b in range(a, dim)]
-    e = pairs.dx / pairs.r[:, None]
+    e = row_scaled(pairs.dx, over=pairs.r)
     comp = {}
     for a, b in upper:
         term = e[:, a] * e[:, b] * pairs.w_small

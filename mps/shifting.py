@@ -50,12 +50,17 @@ def shift_lind_2012(pairs, surface, n0, l0, coefficient, size, n_fluid, asymmetr
         # left surface particles no shift at all (measured before 2026-12-14: three
         # surface particles at a wall clumped to 0.14 l0 in a still tank)
         f = (ops.asymmetry(pairs, n0, size) if asymmetry is None else asymmetry)[:n_fluid][surf]
-        normal = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-30)
+        # row by row as ops.row_scaled does (the lengths as np.linalg.norm's: the same
+        # sums in the same order), without NumPy's slow broadcast of (M, 1) factors
+        normal = ops.row_scaled(f, over=np.maximum(ops.row_norm(f), 1e-30))
         s = shift[surf]
-        shift[surf] = s - np.einsum("md,md->m", s, normal)[:, None] * normal
-    length = np.linalg.norm(shift, axis=1, keepdims=True)
+        shift[surf] = s - ops.row_scaled(normal, times=np.einsum("md,md->m", s, normal))
+    length = ops.row_norm(shift)
     cap = MAX_SHIFT * l0
-    return np.where(length > cap, shift * (cap / np.maximum(length, 1e-30)), shift)
+    long = np.flatnonzero(length > cap)
+    if len(long):
+        shift[long] = ops.row_scaled(shift[long], times=cap / np.maximum(length[long], 1e-30))
+    return shift
 
 
 SHIFTING = {

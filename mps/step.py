@@ -535,7 +535,7 @@ class MpsSolver:
         weights = pattern.matrix(w, np.zeros(n), compactable=False)
         u = self.velocity[:n]
         row_sum = weights @ np.ones(n)
-        lap = weights @ u - row_sum[:, None] * u
+        lap = weights @ u - ops.row_scaled(u, times=row_sum)
         return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
 
     def _reflect_off_walls(self, t: float, tank: np.ndarray | None = None) -> int:
@@ -558,7 +558,9 @@ class MpsSolver:
         behind a face still stop the run (:meth:`_check` runs first).  ``tank``: the fluid
         positions in the tank frame at ``t``, if :meth:`_check` has them."""
         tank = self.fluid_tank_frame(t) if tank is None else tank
-        behind = ((tank < 0) | (tank > self.extent)).any(axis=1)
+        behind = np.zeros(len(tank), dtype=bool)
+        for d in range(tank.shape[1]):   # a column at a time (NumPy's .any(axis=1) is slow)
+            behind |= (tank[:, d] < 0) | (tank[:, d] > self.extent[d])
         for (x0, x1), (y0, y1) in self.baffle_boxes:
             behind |= (tank[:, 0] > x0) & (tank[:, 0] < x1) & (tank[:, 1] > y0) & (tank[:, 1] < y1)
         rows = np.flatnonzero(behind)
@@ -598,8 +600,10 @@ class MpsSolver:
         """Stop on NaN/Inf or fluid particles that left the tank; returns the fluid
         positions in the tank frame."""
         nf = self.n_fluid
-        bad = ~np.isfinite(self.position[:nf]).all(axis=1) | ~np.isfinite(self.velocity[:nf]).all(axis=1)
-        if bad.any():
+        # whole-array tests first: the per-particle masks (reductions over rows of D
+        # elements, slow in NumPy) only to name the failure
+        if not (np.isfinite(self.position[:nf]).all() and np.isfinite(self.velocity[:nf]).all()):
+            bad = ~np.isfinite(self.position[:nf]).all(axis=1) | ~np.isfinite(self.velocity[:nf]).all(axis=1)
             k = int(np.flatnonzero(bad)[0])
             raise NumericalFailure(f"NaN/Inf in {int(bad.sum())} fluid particles (first: particle {k})", t, self.step_count)
         if not np.isfinite(self.pressure).all():
@@ -612,8 +616,9 @@ class MpsSolver:
                                    "(20 x (sqrt(2 g H) + wall speed)): the run diverges", t, self.step_count)
         tank = self.fluid_tank_frame(t)
         margin = 1.0 * self.l0
-        out = ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
-        if out.any():
+        if len(tank) and any(tank[:, d].min() < -margin or tank[:, d].max() > self.extent[d] + margin
+                             for d in range(tank.shape[1])):
+            out = ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
             k = int(np.flatnonzero(out)[0])
             raise NumericalFailure(f"{int(out.sum())} fluid particles left the tank (first: particle {k} at "
                                    f"{np.round(tank[k], 4).tolist()} m in the tank frame)", t, self.step_count)

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .operators import row_norm
+
 from .particles import WALL
 
 ISOLATED_RATIO = 0.5
@@ -37,14 +39,14 @@ def number_density(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
 
 def asymmetry(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """Surface if ``|F_i| > alpha``, ``alpha = alpha_ratio |F0|`` (2-18, 2-19)."""
-    fluid_surface = ~is_wall & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
+    fluid_surface = ~is_wall & (row_norm(asym) > params.alpha_ratio * ref.f0)
     return fluid_surface | _common(n, n_fluid, is_wall, params, ref)
 
 
 def combined(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     """Surface if ``n* < beta_low n0``; else if ``n* < beta n0`` and ``|F| > alpha``."""
     low = n < params.beta_low * ref.n0
-    mid = (n < params.beta * ref.n0) & (np.linalg.norm(asym, axis=1) > params.alpha_ratio * ref.f0)
+    mid = (n < params.beta * ref.n0) & (row_norm(asym) > params.alpha_ratio * ref.f0)
     return ((low | mid) & ~is_wall) | _common(n, n_fluid, is_wall, params, ref)
 
 
@@ -79,7 +81,7 @@ def combined_count(n, n_fluid, asym, count, is_wall, params, ref) -> np.ndarray:
     few = _few_neighbours(count, is_wall, params, ref)
     if params.count_asymmetry > 0:
         k = np.flatnonzero(few)   # the asymmetry of the count test's candidates only
-        few[k] = np.linalg.norm(asym[k], axis=1) > params.count_asymmetry * ref.f0
+        few[k] = row_norm(asym[k]) > params.count_asymmetry * ref.f0
     return combined(n, n_fluid, asym, count, is_wall, params, ref) | few
 
 

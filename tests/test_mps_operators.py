@@ -441,3 +441,46 @@ def test_neighbour_list_puts_pairs_with_dummies_last():
         key = split.i[part] * 10_000 + split.j[part]
         assert (np.diff(key) > 0).all()
     assert sorted(zip(split.i.tolist(), split.j.tolist())) == list(zip(plain.i.tolist(), plain.j.tolist()))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_row_helpers_are_numpys_broadcasts_bit_for_bit(dim):
+    """row_scaled, row_norm and column_min/max compute what NumPy's broadcast and
+    reduction forms they replace compute, the same bits (the step's results depend on
+    it: docs/performance.md), with signed zeros, ties and huge/tiny values."""
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(1001, dim)) * np.exp(rng.uniform(-30, 30, size=(1001, 1)))
+    a[3] = 0.0
+    a[4] = -0.0
+    over = np.abs(rng.normal(size=1001)) + 1e-3
+    times = rng.normal(size=1001)
+    np.testing.assert_array_equal(ops.row_scaled(a, over=over, times=times), a / over[:, None] * times[:, None])
+    np.testing.assert_array_equal(ops.row_scaled(a, over=over), a / over[:, None])
+    np.testing.assert_array_equal(ops.row_scaled(a, times=times), times[:, None] * a)
+    np.testing.assert_array_equal(ops.row_norm(a), np.linalg.norm(a, axis=1))
+    np.testing.assert_array_equal(ops.column_min(a), a.min(axis=0))
+    np.testing.assert_array_equal(ops.column_max(a), a.max(axis=0))
+    cells = rng.integers(0, 50, size=(1001, dim))
+    np.testing.assert_array_equal(ops.column_max(cells), cells.max(axis=0))
+    assert ops.column_max(cells).dtype == cells.dtype
+
+
+@pytest.mark.parametrize("kind", ["none", "surge", "roll"])
+def test_tank_maps_are_the_matrix_forms_bit_for_bit(kind):
+    """TankMotion's maps, written a column at a time (and without the product for an
+    untilted tank), give the bits of pivot + d + (p - pivot) R^T, pivot + (p - pivot -
+    d) R and v + omega x (p - pivot - d), at a time with the tank moved (and tilted)."""
+    from slosh.case import load_case
+    overrides = {"none": ["motion.kind=none"], "surge": ["motion.kind=surge", "motion.amplitude=0.05"],
+                 "roll": ["motion.kind=roll", "motion.amplitude=0.1"]}[kind]
+    from slosh.motion import TankMotion
+    motion = TankMotion(load_case("spheric10-roof", overrides))
+    p = np.random.default_rng(5).uniform(-0.1, 1.0, size=(500, 2))
+    t = 0.37
+    R, d, v, omega = motion.frame(t)
+    assert (kind == "roll") != bool(np.array_equal(R, np.eye(2)))
+    assert (kind == "surge") == bool(d.any())
+    np.testing.assert_array_equal(motion.to_inertial(p, t), motion.pivot + d + (p - motion.pivot) @ R.T)
+    np.testing.assert_array_equal(motion.to_tank(p, t), motion.pivot + (p - motion.pivot - d) @ R)
+    rel = p - motion.pivot - d
+    np.testing.assert_array_equal(motion.velocity(p, t), v + omega * np.column_stack([-rel[:, 1], rel[:, 0]]))

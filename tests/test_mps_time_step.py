@@ -155,3 +155,27 @@ def test_a_droplet_that_the_isolated_rule_lets_cross_more_than_a_spacing_is_not_
     stats = s.step()
     assert stats.dt == pytest.approx(0.2 * s.l0 / wave, rel=1e-12) and s.rejected_steps == 0
     assert (s.position[top, 1] - start[1]) / s.l0 == pytest.approx(1.6, abs=0.01)
+
+
+@pytest.mark.parametrize("fault", ["nan-position", "inf-velocity", "outside", "fine"])
+def test_the_state_check_names_the_particle_it_stops_for(fault):
+    """MpsSolver._check (whole-array tests first, the per-particle masks only to name
+    the failure): a NaN position, an infinite velocity and a particle more than a
+    spacing outside the tank each stop the run naming how many and the first; a sound
+    state passes and returns the tank-frame positions."""
+    s = _solver()
+    k = 7
+    if fault == "nan-position":
+        s.position[k, 1] = np.nan
+    elif fault == "inf-velocity":
+        s.velocity[k + 1, 0] = np.inf
+    elif fault == "outside":
+        s.position[k, 0] = -1.5 * s.l0
+    if fault == "fine":
+        np.testing.assert_array_equal(s._check(s.t), s.fluid_tank_frame())
+        return
+    message = {"nan-position": f"NaN/Inf in 1 fluid particles \\(first: particle {k}\\)",
+               "inf-velocity": f"NaN/Inf in 1 fluid particles \\(first: particle {k + 1}\\)",
+               "outside": f"1 fluid particles left the tank \\(first: particle {k} "}[fault]
+    with pytest.raises(NumericalFailure, match=message):
+        s._check(s.t)
