@@ -366,7 +366,10 @@ class NeighbourList:
         after half of that."""
         dim = positions.shape[1]
         origin = column_min(positions)
-        cell = np.floor((positions - origin) / self.radius).astype(np.int64)
+        cell = np.array(positions, dtype=float)
+        for d in range(dim):   # positions - origin, a column at a time
+            cell[:, d] -= origin[d]
+        cell = np.floor(cell / self.radius).astype(np.int64)
         shape = column_max(cell) + 1
         flat = np.ravel_multi_index(tuple(cell.T), tuple(shape))
         order = np.argsort(flat, kind="stable")

@@ -462,7 +462,14 @@ class MpsSolver:
         step commits the time, the pressure and the surface)."""
         nf = self.n_fluid
         t0 = time.perf_counter()
-        self.velocity[:nf] += dt * (self.nu * lap_u + self.gravity)
+        # nu lap u + g, the (D,) gravity added a column at a time (NumPy's broadcast of
+        # it over rows of D elements loops per row): the same operations
+        accel = self.nu * lap_u
+        for d in range(self.dim):
+            accel[:, d] += self.gravity[d]
+        accel *= dt
+        self.velocity[:nf] += accel
+        del accel
         self.position[:nf] += dt * self.velocity[:nf]
         self.timings["operators"] += time.perf_counter() - t0
         t_new = self.t + dt
@@ -483,7 +490,11 @@ class MpsSolver:
             # step's r* and u* with this step's dt, without the pressure correction and
             # the viscosity (NeighbourList.prefetch; the search runs beside the solve)
             t0 = time.perf_counter()
-            ahead = self.position[:nf] + dt * (self.velocity[:nf] + dt * self.gravity)
+            ahead = self.velocity[:nf].copy()
+            for d, g in enumerate(dt * self.gravity):   # u* + dt g, a column at a time
+                ahead[:, d] += g
+            ahead *= dt
+            ahead += self.position[:nf]   # r* + dt (u* + dt g)
             self.neighbours.prefetch(self.motion.to_tank(ahead, t_new + dt))
             self.timings["neighbours"] += time.perf_counter() - t0
         pressure, stored, surface, info, unknowns, asymmetry = self.pressure_equation(pairs, small, dt)
