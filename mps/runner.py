@@ -196,6 +196,7 @@ class MpsRun:
                        "isolated_steps": s.isolated_steps if self.case.mps.courant_isolated else None,
                        # mps.max_correction_displacement: steps taken again with half the step
                        "rejected_steps": s.rejected_steps if self.case.mps.max_correction_displacement > 0 else None,
+                       "outside_retries": s.outside_retries if self.case.mps.max_correction_displacement > 0 else None,
                        "time_step": self._time_step_rule()},
             "steps": s.step_count, "simulated_time_s": s.t,
             "interior_number_density": dict(rec.density, definition=(

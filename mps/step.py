@@ -125,6 +125,7 @@ class MpsSolver:
         self.wall_reflections = 0
         self.isolated_steps = 0   # steps that mps.courant_isolated lengthened
         self.rejected_steps = 0   # steps taken again with half the step (mps.max_correction_displacement)
+        self.outside_retries = 0  # of those, the ones taken again for particles out through a wall
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
@@ -171,7 +172,7 @@ class MpsSolver:
 
     # event counters reported in run.json; a checkpoint carries them, so that a
     # resumed run reports the counts of the uninterrupted one
-    COUNTERS = ("wall_reflections", "isolated_steps", "rejected_steps", "pocket_particles")
+    COUNTERS = ("wall_reflections", "isolated_steps", "rejected_steps", "pocket_particles", "outside_retries")
 
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
@@ -426,26 +427,33 @@ class MpsSolver:
         self.timings["operators"] += time.perf_counter() - t0
         limit = self.cfg.max_correction_displacement * self.l0
         start = (self.position[:nf].copy(), self.velocity[:nf].copy()) if limit > 0 else None
+        tank = None
         for retry in range(self.STEP_RETRIES + 1):
             pressure, stored, surface, info, unknowns, rebuilt = self._advance(dt, lap_u)
             if start is None or retry == self.STEP_RETRIES:
                 break
             beyond = math.sqrt(largest_square(self.position[:nf] - start[0] - dt * start[1]))
-            if beyond <= limit:
+            tank = self.fluid_tank_frame(self.t + dt)
+            outside = self._outside(tank)
+            if beyond <= limit and not outside:
                 break
             # a particle moved more than the limit beyond r^n + dt u^n (the Courant limit
-            # bounds only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho):
-            # the step is taken again from r^n, u^n with half the time step
-            log.debug("t = %.6g s, step %d: a particle moved %.3g l0 beyond r + dt u in a step of %.4g ms; "
-                      "halving it", self.t, self.step_count + 1, beyond / self.l0, dt * 1e3)
+            # bounds only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho), or
+            # more than a spacing out through a wall (which _check would stop the run
+            # for): the step is taken again from r^n, u^n with half the time step
+            log.debug("t = %.6g s, step %d: %s in a step of %.4g ms; halving it", self.t, self.step_count + 1,
+                      f"{outside} fluid particles more than a spacing outside the tank" if outside else
+                      f"a particle moved {beyond / self.l0:.3g} l0 beyond r + dt u", dt * 1e3)
             self.position[:nf], self.velocity[:nf] = start
             self.rejected_steps += 1
+            self.outside_retries += bool(outside)
             dt *= 0.5
+            tank = None
         self.pressure, self.surface = stored, surface
         t_new = self.t + dt
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
-        tank = self._check(t_new)
+        tank = self._check(t_new, tank)
         if self.cfg.wall_reflection:
             self._reflect_off_walls(t_new, tank)
         if self.cfg.reorder_interval and self.step_count % self.cfg.reorder_interval == 0:
@@ -607,9 +615,22 @@ class MpsSolver:
         self.wall_reflections += len(rows)
         return len(rows)
 
-    def _check(self, t: float) -> np.ndarray:
+    OUTSIDE_MARGIN = 1.0   # in spacings: a fluid particle further out has left the tank
+
+    def _outside(self, tank: np.ndarray) -> int:
+        """How many fluid particles (tank-frame positions ``tank``) are more than
+        ``OUTSIDE_MARGIN`` spacings outside the tank: the coordinate-wise bounds first,
+        the per-particle mask only when they are crossed."""
+        margin = self.OUTSIDE_MARGIN * self.l0
+        if not len(tank) or not any(tank[:, d].min() < -margin or tank[:, d].max() > self.extent[d] + margin
+                                    for d in range(tank.shape[1])):
+            return 0
+        return int(((tank < -margin) | (tank > self.extent + margin)).any(axis=1).sum())
+
+    def _check(self, t: float, tank: np.ndarray | None = None) -> np.ndarray:
         """Stop on NaN/Inf or fluid particles that left the tank; returns the fluid
-        positions in the tank frame."""
+        positions in the tank frame (``tank``: those positions at ``t``, if the step has
+        them)."""
         nf = self.n_fluid
         # whole-array tests first: the per-particle masks (reductions over rows of D
         # elements, slow in NumPy) only to name the failure
@@ -625,10 +646,9 @@ class MpsSolver:
             raise NumericalFailure(f"particle {k} at {np.round(self.position[k], 4).tolist()} m moves at "
                                    f"{math.sqrt(speed2[k]):.3g} m/s, above the physical bound {self.speed_limit:.3g} m/s "
                                    "(20 x (sqrt(2 g H) + wall speed)): the run diverges", t, self.step_count)
-        tank = self.fluid_tank_frame(t)
-        margin = 1.0 * self.l0
-        if len(tank) and any(tank[:, d].min() < -margin or tank[:, d].max() > self.extent[d] + margin
-                             for d in range(tank.shape[1])):
+        tank = self.fluid_tank_frame(t) if tank is None else tank
+        margin = self.OUTSIDE_MARGIN * self.l0
+        if self._outside(tank):
             out = ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
             k = int(np.flatnonzero(out)[0])
             raise NumericalFailure(f"{int(out.sum())} fluid particles left the tank (first: particle {k} at "
