@@ -574,7 +574,9 @@ class MpsSolver:
         0.26 l0 behind the face; between the wall layer and the first dummy layer, whose
         pressures are equal, no force pushed it back, and it crept outwards until the
         run stopped at t = 2.56 s ("left the tank").  Particles more than a spacing
-        behind a face still stop the run (:meth:`_check` runs first).  ``tank``: the fluid
+        behind a face make the step be taken again with half the step (with
+        ``mps.max_correction_displacement`` on), and stop the run when the last retry still has
+        them (:meth:`_check` runs first).  ``tank``: the fluid
         positions in the tank frame at ``t``, if :meth:`_check` has them."""
         tank = self.fluid_tank_frame(t) if tank is None else tank
         behind = np.zeros(len(tank), dtype=bool)
