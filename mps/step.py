@@ -125,7 +125,7 @@ class MpsSolver:
         self.wall_reflections = 0
         self.isolated_steps = 0   # steps that mps.courant_isolated lengthened
         self.rejected_steps = 0   # steps taken again with half the step (mps.max_correction_displacement)
-        self.outside_retries = 0  # of those, the ones taken again for particles out through a wall
+        self.outside_retries = 0  # of those, the ones taken again only for particles out through a wall
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
         # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
@@ -446,7 +446,7 @@ class MpsSolver:
                       f"a particle moved {beyond / self.l0:.3g} l0 beyond r + dt u", dt * 1e3)
             self.position[:nf], self.velocity[:nf] = start
             self.rejected_steps += 1
-            self.outside_retries += bool(outside)
+            self.outside_retries += bool(outside) and beyond <= limit   # the ones the run would have stopped for
             dt *= 0.5
             tank = None
         self.pressure, self.surface = stored, surface
