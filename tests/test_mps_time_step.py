@@ -182,23 +182,26 @@ def test_the_state_check_names_the_particle_it_stops_for(fault):
 
 
 def test_a_step_that_carries_a_particle_out_through_a_wall_is_taken_again_with_half_the_step():
-    """A fluid particle by the left wall thrown outwards at 2.5 l0 a step (a fixed step,
-    so the Courant limit does not shorten it) would end 2 l0 behind the wall, beyond the
-    one spacing after which _check stops the run; the step is taken again with half the
-    step, which leaves it 0.75 l0 behind, where the wall reflection mirrors it back.
-    Without the retries (mps.max_correction_displacement = 0) the run stops, naming it."""
+    """A surface particle in the middle of the still tank thrown up at 25 m/s (a fixed
+    10 ms step, so the Courant limit does not shorten it) would end 4.5 l0 above the
+    roof, beyond the one spacing after which _check stops the run, and beyond every
+    rigid particle's reach: nothing acts on it, so the displacement limit (on r + dt u)
+    sees nothing.  The step is taken again with half the step, which leaves it in the
+    air under the roof.  Without the retries (mps.max_correction_displacement = 0) the
+    run stops, naming it."""
     def thrown(*overrides):
-        s = _solver("mps.dt=0.001", *overrides)
-        x = s.position[:s.n_fluid, 0]
-        k = int(np.argmin(x))
-        assert x[k] == pytest.approx(0.5 * s.l0)
-        s.velocity[k, 0] = -2.5 * s.l0 / 0.001
-        return s, k
+        s = _solver("mps.dt=0.01", *overrides)
+        x = s.position[:s.n_fluid]
+        middle = np.flatnonzero(np.abs(x[:, 0] - 0.2) < s.l0)
+        k = int(middle[np.argmax(x[middle, 1])])
+        height = s.case.tank.height
+        s.velocity[k, 1] = (height - x[k, 1] + 4.5 * s.l0) / 0.01
+        return s, k, height
 
-    s, k = thrown()
+    s, k, height = thrown()
     stats = s.step()
-    assert stats.dt == pytest.approx(0.0005) and s.rejected_steps == 1 and s.outside_retries == 1
-    assert 0.0 <= s.fluid_tank_frame()[k, 0] < s.l0      # mirrored back inside
-    off, k = thrown("mps.max_correction_displacement=0")
+    assert stats.dt == pytest.approx(0.005) and s.rejected_steps == 1 and s.outside_retries == 1
+    assert 0.5 * height < s.fluid_tank_frame()[k, 1] < height - 2 * s.l0      # in the air under the roof
+    off, k, _ = thrown("mps.max_correction_displacement=0")
     with pytest.raises(NumericalFailure, match=f"1 fluid particles left the tank \\(first: particle {k} "):
         off.step()
