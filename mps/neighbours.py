@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .operators import column_max, column_min, rowdot, rows
+from .operators import add_to_rows, column_max, column_min, rowdot, rows
 
 
 @dataclass
@@ -366,9 +366,7 @@ class NeighbourList:
         after half of that."""
         dim = positions.shape[1]
         origin = column_min(positions)
-        cell = np.array(positions, dtype=float)
-        for d in range(dim):   # positions - origin, a column at a time
-            cell[:, d] -= origin[d]
+        cell = add_to_rows(np.array(positions, dtype=float), -origin)   # positions - origin
         cell = np.floor(cell / self.radius).astype(np.int64)
         shape = column_max(cell) + 1
         flat = np.ravel_multi_index(tuple(cell.T), tuple(shape))

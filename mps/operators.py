@@ -47,6 +47,16 @@ def row_scaled(a: np.ndarray, over: np.ndarray | None = None, times: np.ndarray 
     return out
 
 
+def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a += v`` for an (M, D) array and a (D,) vector, in place, a column at a time
+    (the same sums; ``a - v`` is ``add_to_rows(a, -v)``, to the bit): NumPy broadcasts
+    the vector over rows of D elements with a loop per row (measured on 20,000 x 2, one
+    process: 145 us for ``a - v`` against 6 us for a scalar).  Returns ``a``."""
+    for d in range(a.shape[1]):
+        a[:, d] += v[d]
+    return a
+
+
 def row_norm(a: np.ndarray) -> np.ndarray:
     """``np.linalg.norm(a, axis=1)`` of an (M, D) array, bit for bit (the same squares
     summed in the same order), several times faster: NumPy reduces rows of D = 2 or 3

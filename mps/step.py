@@ -435,18 +435,19 @@ class MpsSolver:
             beyond = math.sqrt(largest_square(self.position[:nf] - start[0] - dt * start[1]))
             tank = self.fluid_tank_frame(self.t + dt)
             outside = self._outside(tank)
-            if beyond <= limit and not outside:
+            if beyond <= limit and outside is None:
                 break
             # a particle moved more than the limit beyond r^n + dt u^n (the Courant limit
             # bounds only dt |u^n|, not the pressure correction's dt^2 |grad P| / rho), or
             # more than a spacing out through a wall (which _check would stop the run
             # for): the step is taken again from r^n, u^n with half the time step
             log.debug("t = %.6g s, step %d: %s in a step of %.4g ms; halving it", self.t, self.step_count + 1,
-                      f"{outside} fluid particles more than a spacing outside the tank" if outside else
+                      f"{int(outside.sum())} fluid particles more than a spacing outside the tank"
+                      if outside is not None else
                       f"a particle moved {beyond / self.l0:.3g} l0 beyond r + dt u", dt * 1e3)
             self.position[:nf], self.velocity[:nf] = start
             self.rejected_steps += 1
-            self.outside_retries += bool(outside) and beyond <= limit   # the ones the run would have stopped for
+            self.outside_retries += outside is not None and beyond <= limit   # the ones the run would have stopped for
             dt *= 0.5
             tank = None
         self.pressure, self.surface = stored, surface
@@ -470,11 +471,8 @@ class MpsSolver:
         step commits the time, the pressure and the surface)."""
         nf = self.n_fluid
         t0 = time.perf_counter()
-        # nu lap u + g, the (D,) gravity added a column at a time (NumPy's broadcast of
-        # it over rows of D elements loops per row): the same operations
-        accel = self.nu * lap_u
-        for d in range(self.dim):
-            accel[:, d] += self.gravity[d]
+        # nu lap u + g, the (D,) gravity added a column at a time (ops.add_to_rows)
+        accel = ops.add_to_rows(self.nu * lap_u, self.gravity)
         accel *= dt
         self.velocity[:nf] += accel
         del accel
@@ -498,9 +496,7 @@ class MpsSolver:
             # step's r* and u* with this step's dt, without the pressure correction and
             # the viscosity (NeighbourList.prefetch; the search runs beside the solve)
             t0 = time.perf_counter()
-            ahead = self.velocity[:nf].copy()
-            for d, g in enumerate(dt * self.gravity):   # u* + dt g, a column at a time
-                ahead[:, d] += g
+            ahead = ops.add_to_rows(self.velocity[:nf].copy(), dt * self.gravity)   # u* + dt g
             ahead *= dt
             ahead += self.position[:nf]   # r* + dt (u* + dt g)
             self.neighbours.prefetch(self.motion.to_tank(ahead, t_new + dt))
@@ -619,15 +615,15 @@ class MpsSolver:
 
     OUTSIDE_MARGIN = 1.0   # in spacings: a fluid particle further out has left the tank
 
-    def _outside(self, tank: np.ndarray) -> int:
-        """How many fluid particles (tank-frame positions ``tank``) are more than
-        ``OUTSIDE_MARGIN`` spacings outside the tank: the coordinate-wise bounds first,
-        the per-particle mask only when they are crossed."""
+    def _outside(self, tank: np.ndarray) -> np.ndarray | None:
+        """The mask of the fluid particles (tank-frame positions ``tank``) more than
+        ``OUTSIDE_MARGIN`` spacings outside the tank, None when there are none: the
+        coordinate-wise bounds first, the per-particle mask only when they are crossed."""
         margin = self.OUTSIDE_MARGIN * self.l0
         if not len(tank) or not any(tank[:, d].min() < -margin or tank[:, d].max() > self.extent[d] + margin
                                     for d in range(tank.shape[1])):
-            return 0
-        return int(((tank < -margin) | (tank > self.extent + margin)).any(axis=1).sum())
+            return None
+        return ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
 
     def _check(self, t: float, tank: np.ndarray | None = None) -> np.ndarray:
         """Stop on NaN/Inf or fluid particles that left the tank; returns the fluid
@@ -649,9 +645,8 @@ class MpsSolver:
                                    f"{math.sqrt(speed2[k]):.3g} m/s, above the physical bound {self.speed_limit:.3g} m/s "
                                    "(20 x (sqrt(2 g H) + wall speed)): the run diverges", t, self.step_count)
         tank = self.fluid_tank_frame(t) if tank is None else tank
-        margin = self.OUTSIDE_MARGIN * self.l0
-        if self._outside(tank):
-            out = ((tank < -margin) | (tank > self.extent + margin)).any(axis=1)
+        out = self._outside(tank)
+        if out is not None:
             k = int(np.flatnonzero(out)[0])
             raise NumericalFailure(f"{int(out.sum())} fluid particles left the tank (first: particle {k} at "
                                    f"{np.round(tank[k], 4).tolist()} m in the tank frame)", t, self.step_count)

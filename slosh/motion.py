@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mps.operators import add_to_rows
+
 from .errors import CaseError
 
 DOFS = ("surge", "heave", "sway", "roll", "pitch")
@@ -166,35 +168,35 @@ class TankMotion:
         return R, d, v, omega
 
     # The maps below are ``pivot + d + (p - pivot) R^T`` and ``pivot + (p - pivot - d) R``
-    # written a coordinate column at a time (the same operations in the same order, so
-    # the same results; additions commute exactly): NumPy broadcasts a (D,) vector over
+    # written a coordinate column at a time (mps.operators.add_to_rows: the same operations
+    # in the same order, so the same results; additions commute exactly): NumPy broadcasts a (D,) vector over
     # the rows of an (N, D) array with a loop per row of D elements (measured on 20,000
     # x 2, one process: 145 against 6 us for a scalar; the whole map 858 us).  An
     # untilted tank (R exactly the identity: no roll or pitch at t) skips the product,
     # which returns its input exactly.
     def to_inertial(self, points: np.ndarray, t: float) -> np.ndarray:
         R, d, _, _ = self.frame(t)
-        rel = _shifted(np.array(points, dtype=float), self.pivot, -1.0)
+        rel = add_to_rows(np.array(points, dtype=float), -self.pivot)
         if not _is_identity(R):
             rel = rel @ R.T
-        return _shifted(rel, self.pivot + d, 1.0)
+        return add_to_rows(rel, self.pivot + d)
 
     def to_tank(self, points: np.ndarray, t: float) -> np.ndarray:
         R, d, _, _ = self.frame(t)
-        rel = _shifted(_shifted(np.array(points, dtype=float), self.pivot, -1.0), d, -1.0)
+        rel = add_to_rows(add_to_rows(np.array(points, dtype=float), -self.pivot), -d)
         if not _is_identity(R):
             rel = rel @ R
-        return _shifted(rel, self.pivot, 1.0)
+        return add_to_rows(rel, self.pivot)
 
     def velocity(self, points_inertial: np.ndarray, t: float) -> np.ndarray:
         """Velocity of the rigid tank at inertial points."""
         _, d, v, omega = self.frame(t)
-        rel = _shifted(_shifted(np.array(points_inertial, dtype=float), self.pivot, -1.0), d, -1.0)
+        rel = add_to_rows(add_to_rows(np.array(points_inertial, dtype=float), -self.pivot), -d)
         if self.dimension == 2:
             out = np.empty_like(rel)
             np.multiply(omega, -rel[:, 1], out=out[:, 0])
             np.multiply(omega, rel[:, 0], out=out[:, 1])
-            return _shifted(out, v, 1.0)
+            return add_to_rows(out, v)
         return v + np.cross(omega, rel)
 
     def acceleration_scale(self) -> float:
@@ -204,14 +206,3 @@ class TankMotion:
 
 def _is_identity(R: np.ndarray) -> bool:
     return bool(np.array_equal(R, np.eye(len(R))))
-
-
-def _shifted(a: np.ndarray, v: np.ndarray, sign: float) -> np.ndarray:
-    """``a`` with the (D,) vector ``v`` subtracted from (``sign`` -1) or added to (+1)
-    every row, a column at a time, in ``a``'s own memory (the callers' copies)."""
-    for c in range(a.shape[1]):
-        if sign < 0:
-            a[:, c] -= v[c]
-        else:
-            a[:, c] += v[c]
-    return a
