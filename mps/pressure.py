@@ -795,43 +795,23 @@ def triangles(matrix: sp.csr_matrix):
     return lower, upper, diag
 
 
-def half_triangles(upper: sp.csr_matrix, diag: np.ndarray):
-    """:func:`triangles` of the matrix ``D + U + U^T`` held as its strict half ``U``
-    (CSR, columns ascending in each row) and its diagonal (:class:`SymmetricMatrix`),
-    without forming it: ``D + U`` is each row of ``U`` from its end, then the diagonal;
-    ``D + L`` is ``U^T``'s rows (SciPy's transpose to CSR leaves them ascending), then
-    the diagonal.  The same arrays as :func:`triangles` of the whole matrix, but for
+def half_lower(upper: sp.csr_matrix, diag: np.ndarray) -> sp.csr_matrix:
+    """``D + L`` of the matrix ``D + U + U^T`` held as its strict half ``U`` (CSR) and its
+    diagonal (:class:`SymmetricMatrix`), without forming the whole: ``U^T``'s rows
+    (SciPy's transpose to CSR leaves them ascending), each followed by its diagonal
+    entry.  The same arrays as :func:`triangles`' first of the whole matrix, but for
     explicit zeros it may keep, which a Gauss-Seidel sweep adds as nothing (tested).
     Measured 2026-12-24 on a system of the developed 1 m dam break at ``re_laplacian``
     2.1 (21,604 rows, 13 entries a row; script, one process): see
-    :meth:`AmgCg._refresh`, which now forms ``D + L`` alone (:func:`half_lower`) and
-    the whole matrix instead of ``D + U``."""
-    if not upper.has_sorted_indices:
-        upper = upper.sorted_indices()
-    du = _with_diagonal(upper, diag, reverse=True)
-    return half_lower(upper, diag), du, np.array(diag, dtype=np.float64)
-
-
-def half_lower(upper: sp.csr_matrix, diag: np.ndarray) -> sp.csr_matrix:
-    """``D + L`` of the matrix ``D + U + U^T`` held as its strict half ``U``:
-    :func:`half_triangles`' first triangle, alone."""
-    return _with_diagonal(upper.T.tocsr(), diag, reverse=False)
-
-
-def _with_diagonal(half: sp.csr_matrix, diag: np.ndarray, reverse: bool) -> sp.csr_matrix:
-    """A strict triangle in CSR (columns ascending in each row) with the diagonal
-    placed last in each row: after the row's entries (``D + L``), or, with
-    ``reverse``, after them in descending order (``D + U`` as :func:`triangles` holds it)."""
-    n = half.shape[0]
-    indptr, cols, vals = half.indptr, half.indices, half.data
+    :meth:`AmgCg._refresh`."""
+    lower = upper.T.tocsr()
+    n = lower.shape[0]
+    indptr, cols, vals = lower.indptr, lower.indices, lower.data
     count = np.diff(indptr)
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(count + 1, out=ptr[1:])
     size = int(indptr[-1])
-    if reverse:   # entry p of row r goes to ptr[r] + (indptr[r + 1] - 1 - p)
-        dst = np.repeat(ptr[:-1] + indptr[1:] - 1, count) - np.arange(size)
-    else:         # to ptr[r] + (p - indptr[r])
-        dst = np.repeat(ptr[:-1] - indptr[:-1], count) + np.arange(size)
+    dst = np.repeat(ptr[:-1] - indptr[:-1], count) + np.arange(size)   # entry p of row r: ptr[r] + p - indptr[r]
     out_cols = np.empty(int(ptr[-1]), dtype=cols.dtype)
     out_vals = np.empty(int(ptr[-1]), dtype=np.float64)
     out_cols[dst], out_vals[dst] = cols[:size], vals[:size]

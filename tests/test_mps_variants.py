@@ -639,23 +639,21 @@ def test_amg_refresh_counts_from_the_first_reused_solve(monkeypatch):
     assert solver.refreshes_seen == [1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12]
 
 
-def test_half_triangles_are_the_whole_matrix_triangles():
-    """half_triangles of (U, D) gives triangles' arrays of D + U + U^T exactly (the
-    same entries in the same order), also with explicit zeros and unsorted rows in U
-    (kept as stored zeros, which a Gauss-Seidel sweep adds as nothing: the sweeps are
-    the same bit for bit)."""
+def test_half_lower_is_the_whole_matrix_lower_triangle():
+    """half_lower of (U, D) gives triangles' first array, D + L of D + U + U^T, exactly
+    (the same entries in the same order), also with explicit zeros and unsorted rows
+    in U (kept as stored zeros, which a Gauss-Seidel sweep adds as nothing: the forward
+    sweeps are the same bit for bit)."""
     import scipy.sparse as sp  # noqa: PLC0415
     from pyamg import amg_core  # noqa: PLC0415
-    from mps.pressure import SymmetricMatrix, half_triangles, triangles  # noqa: PLC0415
+    from mps.pressure import SymmetricMatrix, half_lower, triangles  # noqa: PLC0415
     full = _symmetric_test_matrix()
     upper = sp.triu(full, k=1).tocsr()
     diag = full.diagonal()
-    theirs = triangles(SymmetricMatrix(upper, diag).tocsr())
-    mine = half_triangles(upper, diag)
-    for a, b in zip(mine[:2], theirs[:2]):
-        for key in ("indptr", "indices", "data"):
-            np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
-    np.testing.assert_array_equal(mine[2], theirs[2])
+    theirs = triangles(SymmetricMatrix(upper, diag).tocsr())[0]
+    mine = half_lower(upper, diag)
+    for key in ("indptr", "indices", "data"):
+        np.testing.assert_array_equal(getattr(mine, key), getattr(theirs, key))
     # an explicit zero and a shuffled row
     zeroed = upper.copy()
     zeroed.data[::7] = 0.0
@@ -665,11 +663,9 @@ def test_half_triangles_are_the_whole_matrix_triangles():
     zeroed.has_sorted_indices = False
     rhs = np.random.default_rng(3).normal(size=full.shape[0])
     results = []
-    for lower, up, _ in (half_triangles(zeroed, diag), triangles(SymmetricMatrix(zeroed.sorted_indices(), diag).tocsr())):
+    for lower in (half_lower(zeroed, diag), triangles(SymmetricMatrix(zeroed.sorted_indices(), diag).tocsr())[0]):
         x = np.zeros_like(rhs)
-        n = len(x)
-        amg_core.gauss_seidel(lower.indptr, lower.indices, lower.data, x, rhs, 0, n, 1)
-        amg_core.gauss_seidel(up.indptr, up.indices, up.data, x, rhs, n - 1, -1, -1)
+        amg_core.gauss_seidel(lower.indptr, lower.indices, lower.data, x, rhs, 0, len(x), 1)
         results.append(x)
     np.testing.assert_array_equal(*results)
 
