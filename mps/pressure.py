@@ -22,6 +22,11 @@ import scipy.sparse.linalg as spla
 
 from slosh.errors import NumericalFailure
 
+try:   # SciPy's sparse kernels, for _product (private: without them, ``@``)
+    from scipy.sparse import _sparsetools
+except ImportError:   # pragma: no cover
+    _sparsetools = None
+
 # index arrays are gathered and checked piecewise in pair_lists' blocks of pairs
 from .neighbours import PAIR_CHUNK
 
@@ -336,9 +341,67 @@ def _krylov(method, matrix, rhs, x0, preconditioner, tol, maxiter):
     return x, count[0], float(np.linalg.norm(rhs - matrix @ x) / bnorm), info
 
 
+def _product(matrix, x: np.ndarray) -> np.ndarray:
+    """``matrix @ x`` for a CSR or CSC ``matrix`` and a 1-D float64 ``x``, by SciPy's own
+    kernel called directly: the result SciPy's ``@`` gives, bit for bit (its
+    ``_matmul_vector`` fills a zeroed vector with the same kernel; tested), without
+    the dispatch around it (shape and dtype checks, the index dtype: about 3-10 us a
+    call, of the 6-7 products of each V-cycle and CG iteration).  Anything else goes
+    through ``@``."""
+    if _sparsetools is None or getattr(matrix, "format", None) not in ("csr", "csc") \
+            or matrix.dtype != np.float64 or x.dtype != np.float64 or x.ndim != 1 or matrix.ndim != 2:
+        return matrix @ x
+    n, m = matrix.shape
+    y = np.zeros(n)
+    kernel = _sparsetools.csr_matvec if matrix.format == "csr" else _sparsetools.csc_matvec
+    kernel(n, m, matrix.indptr, matrix.indices, matrix.data, x, y)
+    return y
+
+
+def _pcg(matrix, rhs, x0, preconditioner, tol, maxiter):
+    """Preconditioned CG, the arithmetic of SciPy's ``cg`` (1.11-1.17) operation for
+    operation, so the same iterates bit for bit (tested), called with what it needs
+    directly: the matrix's product (:func:`_product` for CSR) and the preconditioner's
+    function (``apply``, a :func:`cycle_operator`'s V-cycle) in place of SciPy's
+    LinearOperator wrappers and make_system.  Returns (x, iterations, relative
+    residual, info: 0 converged, else ``maxiter``)."""
+    b = np.asarray(rhs, dtype=np.float64)
+    if b.ndim != 1 or getattr(preconditioner, "apply", None) is None:
+        return _krylov(spla.cg, matrix, rhs, x0, preconditioner, tol, maxiter)
+    matvec = (lambda v: _product(matrix, v)) if getattr(matrix, "format", None) == "csr" else matrix.matvec
+    psolve = preconditioner.apply
+    bnorm = float(np.linalg.norm(b))
+    if bnorm == 0:
+        return b.copy(), 0, 0.0, 0
+    atol = tol * bnorm
+    x = np.zeros_like(b) if x0 is None else np.array(x0, dtype=np.float64).ravel()
+    r = b - matvec(x) if x.any() else b.copy()
+    rho_prev, p = None, None
+    info, count = maxiter, 0
+    for iteration in range(maxiter):
+        if np.linalg.norm(r) < atol:
+            info = 0
+            break
+        z = psolve(r)
+        rho = np.dot(r, z)
+        if iteration > 0:
+            p *= rho / rho_prev
+            p += z
+        else:
+            p = np.empty_like(r)
+            p[:] = z[:]
+        q = matvec(p)
+        alpha = rho / np.dot(p, q)
+        x += alpha * p
+        r -= alpha * q
+        rho_prev = rho
+        count += 1
+    return x, count, float(np.linalg.norm(b - matvec(x)) / bnorm), info
+
+
 def _cg(matrix, rhs, x0, preconditioner, tol, maxiter):
-    """Preconditioned CG (:func:`_krylov`)."""
-    return _krylov(spla.cg, matrix, rhs, x0, preconditioner, tol, maxiter)
+    """Preconditioned CG (:func:`_pcg`)."""
+    return _pcg(matrix, rhs, x0, preconditioner, tol, maxiter)
 
 
 def _bicgstab(matrix, rhs, x0, preconditioner, tol, maxiter):
@@ -608,9 +671,23 @@ def v_cycle(ml, b: np.ndarray) -> np.ndarray:
 
 
 def cycle_operator(ml) -> spla.LinearOperator:
-    """:func:`v_cycle` of the hierarchy ``ml`` (split or whole) as an operator."""
+    """:func:`v_cycle` of the hierarchy ``ml`` (split or whole) as an operator; its
+    ``apply`` is the cycle itself, for :func:`_pcg` (a 1-D float64 vector)."""
     n = ml.levels[0].R.shape[1] if len(ml.levels) > 1 else ml.levels[0].A.shape[0]
-    return spla.LinearOperator((n, n), matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=np.float64)
+    operator = spla.LinearOperator((n, n), matvec=lambda b: v_cycle(ml, np.ravel(b)), dtype=np.float64)
+    operator.apply = lambda b: v_cycle(ml, b)
+    return operator
+
+
+def _coarse_solve(ml, b: np.ndarray) -> np.ndarray:
+    """The coarsest level's solve: pyamg's ``pinv`` solver's product with its pseudo-
+    inverse (``np.dot``, as its wrapper does: the same result bit for bit) where the
+    wrapper has formed it, without the wrapper's checks (66 us a call in a profile of
+    the dam break's second, of a product of a few microseconds); else the wrapper."""
+    inverse = getattr(ml.coarse_solver, "P", None)
+    if isinstance(inverse, np.ndarray) and inverse.ndim == 2 and inverse.shape[1] == len(b):
+        return np.dot(inverse, b)
+    return ml.coarse_solver(ml.levels[-1].A, b)
 
 
 def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
@@ -627,25 +704,25 @@ def _descend(ml, lvl: int, x: np.ndarray, b: np.ndarray) -> None:
         if whole is None:
             upper, diag = level.upper, level.diag
             residual = diag * x
-            residual -= upper @ x
+            residual -= _product(upper, x)
         else:
             # a refreshed level (AmgCg._refresh): (D + L) x = b after the sweep, so
             # b - A x = -U x, the strict half's product
-            residual = level.strict @ x
+            residual = _product(level.strict, x)
             np.negative(residual, out=residual)
-    coarse_b = level.R @ residual
-    coarse_x = np.zeros_like(coarse_b)
+    coarse_b = _product(level.R, residual)
     if lvl == len(ml.levels) - 2:
-        coarse_x[:] = ml.coarse_solver(ml.levels[-1].A, coarse_b)
+        coarse_x = _coarse_solve(ml, coarse_b)
     else:
+        coarse_x = np.zeros_like(coarse_b)
         _descend(ml, lvl + 1, coarse_x, coarse_b)
-    x += (level.P if lower is None else level.interpolation) @ coarse_x
+    x += _product(level.P if lower is None else level.interpolation, coarse_x)
     if lower is None:
         level.postsmoother(A, x, b)
     elif whole is None:
         rhs = diag * x
         rhs += b
-        rhs -= lower @ x
+        rhs -= _product(lower, x)
         level.sweep(upper.indptr, upper.indices, upper.data, x, rhs, n - 1, -1, -1)
     else:
         # the backward sweep of the whole matrix on b: the same update as D + U's on

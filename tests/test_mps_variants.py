@@ -451,6 +451,51 @@ def _symmetric_test_matrix(n=400, seed=2):
     return (m + m.T + 10 * sp.eye(n)).tocsr()
 
 
+def test_product_is_scipys_matmul_bit_for_bit():
+    """_product (SciPy's kernel called directly) gives what ``@`` gives, bit for bit,
+    for CSR and CSC matrices, and hands anything else to ``@``."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import _product  # noqa: PLC0415
+    rng = np.random.default_rng(4)
+    full = _symmetric_test_matrix()
+    x = rng.normal(size=full.shape[0]) * np.exp(rng.uniform(-20, 20, size=full.shape[0]))
+    for m in (full, full.tocsc(), sp.random(50, full.shape[0], 0.1, random_state=3, format="csr"),
+              sp.random(full.shape[0], 60, 0.1, random_state=4, format="csc").T):
+        np.testing.assert_array_equal(_product(m, x if m.shape[1] == len(x) else x[:m.shape[1]]),
+                                      m @ (x if m.shape[1] == len(x) else x[:m.shape[1]]))
+    # other formats and operands: ``@`` itself
+    np.testing.assert_array_equal(_product(full.tocoo(), x), full.tocoo() @ x)
+    np.testing.assert_array_equal(_product(full, np.ones((full.shape[0], 2))), full @ np.ones((full.shape[0], 2)))
+
+
+@pytest.mark.parametrize("x0", ["zero", "given", "none"])
+def test_pcg_is_scipys_cg_bit_for_bit(x0):
+    """_pcg (CG with the matrix's product and the V-cycle called directly) takes SciPy's
+    cg's steps: the same iterate, iteration count, residual and flag bit for bit,
+    converged, stopped at maxiter and with a zero right-hand side; on the whole CSR
+    matrix and on the half-stored system."""
+    import scipy.sparse.linalg as spla  # noqa: PLC0415
+    from mps.pressure import AmgCg, SymmetricMatrix, _krylov, _pcg  # noqa: PLC0415
+    import scipy.sparse as sp  # noqa: PLC0415
+    k = 30
+    lap = sp.kronsum(sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k)),
+                     sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k))).tocsr()
+    lap = (lap + 0.01 * sp.eye(k * k)).tocsr()
+    rng = np.random.default_rng(6)
+    b = rng.normal(size=k * k)
+    guess = {"zero": np.zeros_like(b), "given": rng.normal(size=k * k), "none": None}[x0]
+    solver = AmgCg()
+    solver._build(lap)
+    half = SymmetricMatrix(sp.triu(lap, k=1).tocsr(), lap.diagonal())
+    for matrix in (lap, half):
+        for tol, maxiter, rhs in ((1e-10, 200, b), (1e-14, 3, b), (1e-8, 50, np.zeros_like(b))):
+            mine = _pcg(matrix, rhs, guess, solver.preconditioner(), tol, maxiter)
+            theirs = _krylov(spla.cg, matrix, rhs, guess, solver.preconditioner(), tol, maxiter)
+            np.testing.assert_array_equal(mine[0], theirs[0])
+            assert mine[1:] == theirs[1:], (mine[1:], theirs[1:])
+    assert _pcg(lap, b, guess, solver.preconditioner(), 1e-14, 3)[3] == 3   # stopped at maxiter
+
+
 @pytest.mark.parametrize("keep_a_view", [False, True])
 def test_triangles_are_the_matrix_in_two_halves(monkeypatch, keep_a_view):
     """triangles: D + L with each row's columns ascending, D + U descending, the
