@@ -93,14 +93,21 @@ def pair_lists(i, j, positions, weight, re_small, re_lap, n_head: int | None = N
     # Measured in one process, 4 calls each: the 0.75 mm dam break's list (2.3 million
     # pairs) 40-44 ms whole, 36-37 ms in blocks of 2^16; thesis-surge 3D at 10 mm
     # (8.8 million) 218-227 against 153-157 ms (2^15 the same, 2^18 172-178)
+    # at one radius (re_lap = re_small) the Laplacian weights are the small subset's
+    # (weight() is elementwise) and zero elsewhere: placed, not computed again
+    same_radius = re_lap == re_small
     for a in range(0, m, PAIR_CHUNK):
         b = min(a + PAIR_CHUNK, m)
         r = _distances(columns, i[a:b], j[a:b])
         near, w_near = _within(r, weight, re_small)
+        if same_radius:
+            w_lap[a:b] = 0.0
+            w_lap[a + near] = w_near
+        else:
+            w_lap[a:b] = weight(r, re_lap)
         near += a
         near_parts.append(near)
         w_parts.append(w_near)
-        w_lap[a:b] = weight(r, re_lap)
     del r
     near = np.concatenate(near_parts) if near_parts else np.zeros(0, dtype=np.intp)
     w_near = np.concatenate(w_parts) if w_parts else np.zeros(0)
@@ -257,6 +264,8 @@ class NeighbourList:
         self._executor = None
         self.prefetches = 0      # searches started ahead
         self.prefetched = 0      # lists taken from them
+        self.repaired = 0        # prefetched lists completed for a few stray particles (_repair)
+        self.completed = 0       # lists completed after the collision model moved particles (complete)
 
     def invalidate(self) -> None:
         self.reference = None
@@ -324,7 +333,7 @@ class NeighbourList:
         # serve one step (a developed dam break), the thin skin and fewer pairs
         thin = self.skin == 0 or self.served <= 1
         skin = self.PREFETCH_SKIN * self.base_skin if thin else self.skin
-        self._pending = (self._executor.submit(self._search, reference, skin), reference, skin)
+        self._pending = (self._executor.submit(self._search, reference, skin, True), reference, skin)
         self.prefetches += 1
         return True
 
@@ -407,11 +416,22 @@ class NeighbourList:
             future, reference, skin = self._pending
             self._pending = None
             if self._holds(fluid_tank_frame, reference, skin):
-                self.i, self.j, self.n_head = future.result()
+                self.i, self.j, self.n_head, _ = future.result()
                 self.reference, self.list_skin = reference, skin
                 self.served = 1
                 self.builds += 1
                 self.prefetched += 1
+                return True
+            repaired = self._repair(future, fluid_tank_frame, reference, skin)
+            if repaired is not None:
+                # complete at these positions only: it serves this step, and the next
+                # update searches (or takes the next prefetched list)
+                self.i, self.j, self.n_head = repaired
+                self.reference = None
+                self.served = 1
+                self.builds += 1
+                self.prefetched += 1
+                self.repaired += 1
                 return True
             future.cancel()
         self._adapt_skin()
@@ -423,9 +443,11 @@ class NeighbourList:
         self.skinless_builds += self.skin == 0
         return True
 
-    def _search(self, fluid_tank_frame: np.ndarray, skin: float):
+    def _search(self, fluid_tank_frame: np.ndarray, skin: float, keep_tree: bool = False):
         """Every pair within ``radius + skin``: ``(i, j, n_head)``, sorted (see
-        :class:`Pairs`).  Reads nothing that the step changes (the prefetch thread runs it)."""
+        :class:`Pairs`), and with ``keep_tree`` the fluid's k-d tree as a fourth item
+        (:meth:`_repair` queries it).  Reads nothing that the step changes (the prefetch
+        thread runs it)."""
         reach = self.radius + skin
         fluid_tree = cKDTree(fluid_tank_frame)
         pairs = fluid_tree.query_pairs(reach, output_type="ndarray")
@@ -461,7 +483,144 @@ class NeighbourList:
         i = key // n
         key -= i * n
         i = i.astype(index, copy=False)
+        if keep_tree:
+            return i, key.astype(index, copy=False), n_head, fluid_tree
         return i, key.astype(index, copy=False), n_head
+
+    def _key_space(self):
+        """``n`` of the list's keys ``i n + j`` (:meth:`_search`; tail pairs raised by n^2)."""
+        return np.int64(self.n_fluid + (self.rigid_tree.n if self.rigid_tree is not None else 0))
+
+    # the most particles a prefetched list is completed for (_repair); beyond, a search
+    REPAIR_LIMIT = 256
+
+    def _repair(self, future, fluid_tank_frame: np.ndarray, reference: np.ndarray, skin: float):
+        """The prefetched list (searched within ``radius + skin`` at ``reference``)
+        completed at the actual positions, where :meth:`_holds` refused it because a
+        few particles (at most :attr:`REPAIR_LIMIT`) moved by half its skin or more
+        from their predicted places (a pressure correction the prediction could not
+        know): ``(i, j, n_head)``, or None (a search instead).
+
+        Every pair now within the radius is in it: a pair of two particles that each
+        moved by less than half the skin was within ``radius + skin`` at ``reference``,
+        so in the list; a pair with one of the strays ``a`` is found around ``a``'s
+        actual place, in the prefetched tree (at ``reference``) within ``radius +
+        skin / 2`` for the other's predicted place, and in the walls' tree within the
+        radius; two strays are paired at their actual places.  The pairs found are added
+        to the list's, which stays sorted by i, then j (the dummies' tail after the
+        rest), so the list is the searched one but for extra pairs beyond the radius,
+        whose weights are zero (:class:`NeighbourList`).  The list is complete at these
+        positions only, and serves this step alone.
+
+        Measured 2026-12-24 over the 1 m dam break's second with the dam-break settings
+        (docs/performance.md): 221 of 897 prefetched lists refused, 174 of them for 1-50
+        strays (median 4, the farthest a median 0.9 skins off its prediction), 28 for
+        nearly every particle (around the impact, where the step's length changes
+        quickly); each refusal cost a search of about 12 ms on the main thread."""
+        shift = fluid_tank_frame - reference
+        stray = np.flatnonzero(np.einsum("nd,nd->n", shift, shift) >= (0.5 * skin) ** 2)
+        if len(stray) == 0 or len(stray) > self.REPAIR_LIMIT:
+            return None
+        i, j, n_head, tree = future.result()
+        at = fluid_tank_frame[stray]
+        # the strays' pairs within radius + skin, as a searched list would hold them
+        # (the collision model moves particles after the search)
+        reach = self.radius + skin
+        found_i, found_j = [], []
+        # the strays' partners among the others, by their predicted places
+        for a, near in zip(stray, tree.query_ball_point(at, reach + 0.5 * skin)):
+            near = np.asarray(near, dtype=np.int64)
+            found_i.append(np.full(len(near), a, dtype=np.int64))
+            found_j.append(near)
+        # strays with strays, at their actual places
+        if len(stray) > 1:
+            both = cKDTree(at).query_pairs(reach, output_type="ndarray")
+            found_i.append(stray[both[:, 0]])
+            found_j.append(stray[both[:, 1]])
+        # strays with walls and dummies (fixed in the tank frame)
+        if self.rigid_tree is not None:
+            for a, near in zip(stray, self.rigid_tree.query_ball_point(at, reach)):
+                found_i.append(np.full(len(near), a, dtype=np.int64))
+                found_j.append(np.asarray(near, dtype=np.int64) + self.n_fluid)
+        merged = self._merged(i, j, n_head, np.concatenate(found_i), np.concatenate(found_j))
+        return (i, j, n_head) if merged is None else merged
+
+    def _merged(self, i, j, n_head, fi, fj):
+        """The list ``(i, j, n_head)`` with the pairs ``(fi, fj)`` (in either order,
+        repeats and self-pairs allowed) that it lacks, in its order (:meth:`_search`):
+        ``(i, j, n_head)``, or None when it lacks none."""
+        keep = fi != fj
+        fi, fj = np.minimum(fi[keep], fj[keep]), np.maximum(fi[keep], fj[keep])
+        n = self._key_space()
+        raised = (fj >= self.tail_from) if self.tail_from is not None else np.zeros(len(fj), dtype=bool)
+        new = np.unique(fi * n + fj + np.where(raised, n * n, 0))
+        key = i.astype(np.int64) * n + j
+        if self.tail_from is not None:
+            key[n_head:] += n * n
+        place = np.searchsorted(key, new)
+        missing = (place == len(key)) | (key[np.minimum(place, len(key) - 1)] != new) if len(key) \
+            else np.ones(len(new), dtype=bool)
+        if not missing.any():
+            return None
+        key = np.insert(key, place[missing], new[missing])
+        n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
+        key[n_head:] -= n * n
+        ri = key // n
+        key -= ri * n
+        return ri.astype(i.dtype, copy=False), key.astype(j.dtype, copy=False), n_head
+
+    def complete(self, fluid_tank_frame: np.ndarray, moved: np.ndarray) -> bool:
+        """Add to the list in use the pairs within the radius of the fluid particles
+        ``moved`` (indices) that it lacks at ``fluid_tank_frame`` (the tank-frame fluid
+        positions): the collision model moves particles after the list was taken, and
+        a pair so brought within the radius may lie beyond the list's skin.  Returns
+        True if pairs were added (the list's arrays are then new, so the pressure
+        pattern is rebuilt).
+
+        A list searched (or prefetched) at ``reference`` with skin ``s`` holds every
+        pair that was within ``radius + s`` there, so it can lack a pair only if the two
+        particles' displacements since then add up to ``s``: only the moved particles
+        whose displacement and the largest one add up to ``s`` are examined, by their
+        distances to every particle (the fluid a coordinate at a time, the walls by
+        their tree).  A repaired list (:meth:`_repair`, no reference) has every moved
+        particle examined.
+
+        Measured 2026-12-24 on the developed 1 m dam break with the dam-break settings
+        (60 steps from t = 0.98 s): in 10 of 46 steps with collisions the list lacked
+        1-12 pairs within the radius once the collisions had moved particles; which
+        pairs it lacked depended on its skin, so the results did (a thin prefetched
+        list against a wide searched one: 2.6 mm and 8.7 kPa apart within 60 steps)."""
+        moved = np.asarray(moved, dtype=np.int64)
+        if len(moved) == 0 or self.i is None:
+            return False
+        if self.reference is not None and self.reference.shape == fluid_tank_frame.shape:
+            shift = fluid_tank_frame - self.reference
+            moved_by = np.sqrt(np.einsum("nd,nd->n", shift, shift))
+            moved = moved[moved_by[moved] + moved_by.max() >= self.list_skin]
+            if len(moved) == 0:
+                return False
+        columns = [np.ascontiguousarray(fluid_tank_frame[:, d]) for d in range(fluid_tank_frame.shape[1])]
+        limit = self.radius ** 2
+        found_i, found_j = [], []
+        for a in moved.tolist():
+            near = np.flatnonzero(np.abs(columns[0] - columns[0][a]) < self.radius)
+            d2 = np.zeros(len(near))
+            for column in columns:
+                diff = np.take(column, near) - column[a]
+                d2 += diff * diff
+            near = near[d2 < limit]
+            found_i.append(np.full(len(near), a, dtype=np.int64))
+            found_j.append(near.astype(np.int64))
+        if self.rigid_tree is not None:
+            for a, near in zip(moved, self.rigid_tree.query_ball_point(fluid_tank_frame[moved], self.radius)):
+                found_i.append(np.full(len(near), a, dtype=np.int64))
+                found_j.append(np.asarray(near, dtype=np.int64) + self.n_fluid)
+        merged = self._merged(self.i, self.j, self.n_head, np.concatenate(found_i), np.concatenate(found_j))
+        if merged is None:
+            return False
+        self.i, self.j, self.n_head = merged
+        self.completed += 1
+        return True
 
 
 def largest_square(shift: np.ndarray) -> float:

@@ -489,7 +489,12 @@ class MpsSolver:
             t0 = time.perf_counter()
             moved = self._collisions(small, dt)
             if len(moved):
-                pairs, small = moved_pairs(pairs, small, self.position, self.weight, self.re_s, self.re_l, moved)
+                if self.neighbours.complete(self.fluid_tank_frame(t_new), moved):
+                    # pairs brought within the radius that the list lacked: a new list
+                    pairs, small = pair_lists(self.neighbours.i, self.neighbours.j, self.position, self.weight,
+                                              self.re_s, self.re_l, self.neighbours.n_head)
+                else:
+                    pairs, small = moved_pairs(pairs, small, self.position, self.weight, self.re_s, self.re_l, moved)
             self.timings["operators"] += time.perf_counter() - t0
         if self.neighbours.prefetch_enabled:
             # the next step searches at its r* = r^{n+1} + dt' u*: predicted from this

@@ -281,9 +281,12 @@ def test_verlet_list_goes_skinless_while_lists_serve_one_step():
 def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     """mps.neighbour_prefetch: a search started at predicted positions (the thread) is
     taken when the list in use no longer holds and the prefetched one does at the actual
-    positions; a prediction that is off by more than its skin is refused and the list
-    searched again.  Every list in use holds every pair within the radius, and the
-    prefetched lists equal a search at their predicted positions, array for array."""
+    positions; where a few particles are off their prediction by more than half its
+    skin, it is completed with their pairs (NeighbourList._repair) and serves that step;
+    where more than REPAIR_LIMIT are, it is refused and the list searched again.  Every
+    list in use holds every pair within the radius, the prefetched lists equal a search
+    at their predicted positions, array for array, and a repaired one is that search
+    with the strays' pairs added, still sorted."""
     from mps.neighbours import NeighbourList
     rng = np.random.default_rng(5)
     points = rng.uniform(0, 20, size=(400, dim))
@@ -291,6 +294,7 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     nl = NeighbourList(len(points), radius=4.01, skin=0.3, rigid_tank=walls, prefetch=True)
     nl.update(points)
     velocity = rng.normal(0, 0.4, size=points.shape)   # 0.4 a step: past any skin
+    stray = int(np.argmin(np.linalg.norm(points - 10.0, axis=1)))   # amid the others
     taken = []
     for step in range(12):
         predicted = points + velocity
@@ -300,20 +304,30 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
         assert skin == NeighbourList.PREFETCH_SKIN * 0.3 and nl.served == 1
         # the actual step differs from the prediction by a little (a pressure
         # correction, below the prefetch's half skin), except at steps 4 and 9, where
-        # one particle is off by twice the prefetch's skin
+        # one particle (near the middle) is off by ten times the prefetch's skin
         points = predicted + rng.uniform(-0.2, 0.2, size=points.shape) * skin   # |.| < 0.35 skin
         if step in (4, 9):
-            points[7] += 2 * skin
-        before = nl.prefetched
+            points[stray] -= 10 * skin
+        if step == 6:   # every particle off (a step of another length): a search
+            points += 2 * skin
+        before, repaired = nl.prefetched, nl.repaired
         nl.update(points)
-        taken.append(nl.prefetched > before)
+        taken.append("repaired" if nl.repaired > repaired else nl.prefetched > before)
         assert _listed_pairs_hold_every_pair_within(nl, points, walls, 4.01), step
-        if taken[-1]:
+        if taken[-1] is True:
             i, j, n_head = nl._search(predicted, skin)
             assert np.array_equal(nl.i, i) and np.array_equal(nl.j, j) and nl.n_head == n_head
             assert nl.list_skin == skin and np.array_equal(nl.reference, predicted)
-    assert taken == [k not in (4, 9) for k in range(12)], taken
-    assert nl.prefetches == 12 and nl.builds == 1 + 12
+        elif taken[-1] == "repaired":
+            i, j, n_head = nl._search(predicted, skin)
+            listed = set(zip(nl.i.tolist(), nl.j.tolist()))
+            assert set(zip(i.tolist(), j.tolist())) < listed        # the search, and more
+            assert all(stray in pair for pair in listed - set(zip(i.tolist(), j.tolist())))
+            key = nl.i.astype(np.int64) * 10_000 + nl.j
+            assert (np.diff(key) > 0).all() and nl.n_head == len(nl.i)
+            assert nl.reference is None and nl.served == 1   # it serves this step alone
+    assert taken == ["repaired" if k in (4, 9) else k != 6 for k in range(12)], taken
+    assert nl.prefetches == 12 and nl.builds == 1 + 12 and nl.repaired == 2
     # a list expected to serve at the predicted positions starts no search
     assert not nl.prefetch(points + 1e-3 * skin)
     # a list in use that has served more steps: the skin a search would take now (0.45,
@@ -327,10 +341,48 @@ def test_prefetched_lists_are_taken_only_where_they_hold_every_pair(dim):
     assert nl.prefetch(points + velocity)
     nl.invalidate()
     nl.update(points + velocity)
-    assert nl.prefetched == 10 and nl.list_skin == 0.3
+    assert nl.prefetched == 11 and nl.list_skin == 0.3
     # without prefetch (or without a skin) nothing is started
     assert not NeighbourList(len(points), 4.01, 0.3, walls).prefetch(points)
     assert not NeighbourList(len(points), 4.01, 0.0, walls, prefetch=True).prefetch(points)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_list_is_completed_for_particles_moved_after_the_search(dim):
+    """NeighbourList.complete: particles moved after the list was taken (the collision
+    model's kicks) get every pair now within the radius that the list lacks, with
+    fluid and walls, the list staying sorted with the dummies' pairs last; where the
+    displacements since the search stay within the skin nothing is examined or added."""
+    from mps.neighbours import NeighbourList
+    rng = np.random.default_rng(8)
+    fluid = rng.uniform(0, 10, size=(300, dim))
+    rigid = np.column_stack([np.tile(np.linspace(0, 10, 30), 3), np.repeat([-0.5, -1.5, -2.5], 30)]
+                            + [np.full(90, 5.0)] * (dim - 2))
+    n_active = 300 + 30
+    nl = NeighbourList(300, radius=2.0, skin=0.1, rigid_tank=rigid, tail_from=n_active)
+    nl.update(fluid)
+    # a kick of 0.04 to every particle: within the skin, nothing to add
+    kicked = fluid + 0.04 / np.sqrt(dim)
+    assert not nl.complete(kicked, np.arange(300)) and nl.completed == 0
+    # three particles thrown by 0.6, one of them down among the walls: pairs now within
+    # the radius that the list (0.1 skin) lacks
+    moved = np.array([5, 77, 140])
+    kicked = fluid.copy()
+    kicked[moved] += rng.normal(size=(3, dim)) * 0.6
+    kicked[140, :2] = [5.0, 0.2]
+    everything = np.vstack([kicked, rigid])
+    truth = {(int(a), int(b)) for a, b in cKDTree(everything).query_pairs(2.0) if a < 300 and b >= 0}
+    before = set(zip(nl.i.tolist(), nl.j.tolist()))
+    assert not truth <= before                        # the kicks brought pairs in
+    assert nl.complete(kicked, moved) and nl.completed == 1
+    after = set(zip(nl.i.tolist(), nl.j.tolist()))
+    assert truth <= after and before < after
+    assert all(a in moved or b in moved for a, b in after - before)
+    h = nl.n_head
+    assert (nl.j[:h] < n_active).all() and (nl.j[h:] >= n_active).all()
+    for part in (slice(0, h), slice(h, None)):
+        assert (np.diff(nl.i[part].astype(np.int64) * 10_000 + nl.j[part]) > 0).all()
+    assert not nl.complete(kicked, moved)             # nothing left to add
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -368,13 +420,15 @@ def test_verlet_list_keeps_every_pair_and_serves_coherent_motion_longer(dim, mon
     assert builds[True] < 0.85 * builds[False], builds
 
 
+@pytest.mark.parametrize("re_lap", [4.01, 2.1])
 @pytest.mark.parametrize("chunk", [1 << 18, 7])
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("weight", sorted(WEIGHTS))
-def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight, chunk, monkeypatch):
+def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight, chunk, re_lap, monkeypatch):
     """The step's pair_lists (no offsets beyond the small radius) gives exactly the arrays
     of make_pairs followed by small_subset, on a disordered cloud with a coincident pair,
-    in one block of pairs and in many."""
+    in one block of pairs and in many, with a Laplacian radius above the small one and
+    equal to it (where the Laplacian weights are placed from the small subset's)."""
     import mps.neighbours  # noqa: PLC0415
     from mps.neighbours import pair_lists, small_subset
     monkeypatch.setattr(mps.neighbours, "PAIR_CHUNK", chunk)
@@ -384,8 +438,8 @@ def test_pair_lists_equal_the_full_pairs_and_their_small_subset(dim, weight, chu
     p = cKDTree(pos).query_pairs(4.31 * L0, output_type="ndarray")
     i, j = p[:, 0].astype(np.intp), p[:, 1].astype(np.intp)
     w = WEIGHTS[weight]
-    full = make_pairs(i, j, pos, w, 2.1 * L0, 4.01 * L0)
-    lap, small = pair_lists(i, j, pos, w, 2.1 * L0, 4.01 * L0)
+    full = make_pairs(i, j, pos, w, 2.1 * L0, re_lap * L0)
+    lap, small = pair_lists(i, j, pos, w, 2.1 * L0, re_lap * L0)
     expected = small_subset(full)
     assert lap.dx is None and lap.r is None
     np.testing.assert_array_equal(lap.w_lap, full.w_lap)
