@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .operators import add_to_rows, column_max, column_min, rowdot, rows
+from .operators import add_to_rows, column_max, column_min, row_squares, rowdot, rows
 
 
 @dataclass
@@ -518,7 +518,7 @@ class NeighbourList:
         nearly every particle (around the impact, where the step's length changes
         quickly); each refusal cost a search of about 12 ms on the main thread."""
         shift = fluid_tank_frame - reference
-        stray = np.flatnonzero(np.einsum("nd,nd->n", shift, shift) >= (0.5 * skin) ** 2)
+        stray = np.flatnonzero(row_squares(shift) >= (0.5 * skin) ** 2)
         if len(stray) == 0 or len(stray) > self.REPAIR_LIMIT:
             return None
         i, j, n_head, tree = future.result()
@@ -595,7 +595,7 @@ class NeighbourList:
             return False
         if self.reference is not None and self.reference.shape == fluid_tank_frame.shape:
             shift = fluid_tank_frame - self.reference
-            moved_by = np.sqrt(np.einsum("nd,nd->n", shift, shift))
+            moved_by = np.sqrt(row_squares(shift))
             moved = moved[moved_by[moved] + moved_by.max() >= self.list_skin]
             if len(moved) == 0:
                 return False
@@ -625,7 +625,7 @@ class NeighbourList:
 
 def largest_square(shift: np.ndarray) -> float:
     """The largest squared length of the rows of ``shift`` (0 for none)."""
-    return float(np.einsum("nd,nd->n", shift, shift).max(initial=0.0))
+    return float(row_squares(shift).max(initial=0.0))
 
 
 def rigid_pairs(positions: np.ndarray, n_fluid: int, radius: float):

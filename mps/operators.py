@@ -57,6 +57,16 @@ def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
     return a
 
 
+def row_squares(a: np.ndarray) -> np.ndarray:
+    """``einsum("nd,nd->n", a, a)``, the squared length of each row, bit for bit: in 2D
+    as :func:`rowdot`'s column sum (two products summed: the same bits in either order;
+    measured on 20,000 x 2, one process: 40 against 160 us), otherwise einsum itself
+    (whose sum of three products runs in an order of its own)."""
+    if a.ndim == 2 and a.shape[1] == 2:
+        return rowdot(a, a)
+    return np.einsum("nd,nd->n", a, a)
+
+
 def row_norm(a: np.ndarray) -> np.ndarray:
     """``np.linalg.norm(a, axis=1)`` of an (M, D) array, bit for bit (the same squares
     summed in the same order), several times faster: NumPy reduces rows of D = 2 or 3

@@ -217,7 +217,7 @@ class MpsSolver:
         to its distance from the nearest (:meth:`_isolated_speed`)."""
         if self.cfg.dt > 0:
             return self.cfg.dt
-        speed2 = np.einsum("nd,nd->n", self.velocity[:self.n_fluid], self.velocity[:self.n_fluid])
+        speed2 = ops.row_squares(self.velocity[:self.n_fluid])
         u = math.sqrt(float(speed2.max(initial=0)))
         advection = self.cfg.courant_advection or self.cfg.courant
         floor = self.cfg.courant * self.l0 / math.sqrt(self.case.liquid.gravity * self.case.depth)
@@ -643,7 +643,7 @@ class MpsSolver:
             raise NumericalFailure(f"NaN/Inf in {int(bad.sum())} fluid particles (first: particle {k})", t, self.step_count)
         if not np.isfinite(self.pressure).all():
             raise NumericalFailure("NaN/Inf in the pressure", t, self.step_count)
-        speed2 = np.einsum("nd,nd->n", self.velocity[:nf], self.velocity[:nf])
+        speed2 = ops.row_squares(self.velocity[:nf])
         k = int(np.argmax(speed2))
         if speed2[k] > self.speed_limit**2:
             raise NumericalFailure(f"particle {k} at {np.round(self.position[k], 4).tolist()} m moves at "

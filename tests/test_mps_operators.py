@@ -499,7 +499,7 @@ def test_neighbour_list_puts_pairs_with_dummies_last():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_row_helpers_are_numpys_broadcasts_bit_for_bit(dim):
-    """row_scaled, row_norm and column_min/max compute what NumPy's broadcast and
+    """row_scaled, row_norm, row_squares and column_min/max compute what NumPy's broadcast and
     reduction forms they replace compute, the same bits (the step's results depend on
     it: docs/performance.md), with signed zeros, ties and huge/tiny values."""
     rng = np.random.default_rng(11)
@@ -512,6 +512,7 @@ def test_row_helpers_are_numpys_broadcasts_bit_for_bit(dim):
     np.testing.assert_array_equal(ops.row_scaled(a, over=over), a / over[:, None])
     np.testing.assert_array_equal(ops.row_scaled(a, times=times), times[:, None] * a)
     np.testing.assert_array_equal(ops.row_norm(a), np.linalg.norm(a, axis=1))
+    np.testing.assert_array_equal(ops.row_squares(a), np.einsum("nd,nd->n", a, a))
     np.testing.assert_array_equal(ops.column_min(a), a.min(axis=0))
     np.testing.assert_array_equal(ops.column_max(a), a.max(axis=0))
     cells = rng.integers(0, 50, size=(1001, dim))
