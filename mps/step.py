@@ -253,11 +253,17 @@ class MpsSolver:
         speed = np.sqrt(speed2)
         fast = np.flatnonzero(speed > binding)
         fast = fast[np.argsort(-speed[fast], kind="stable")]
+        allowed = courant * self.l0
+        if len(fast) and self._connected(int(fast[0])):
+            # the fastest particle has a neighbour within re_l: it counts with its own
+            # speed, which bounds every other particle's (the reach is at least the
+            # allowed distance), so it is the result, computed as the loop below would
+            # (speed * allowed / allowed, the same bits), and no tree is built
+            return float(speed[fast[0]] * allowed / allowed)
         # the nearest distances are exact whatever the tree's shape; unbalanced and
         # uncompacted it builds faster (measured on 24,824 points, one process: 2.9
         # against 5.3 ms, best of 10), and it lives for this one query
         tree = cKDTree(self.position[:self.size], balanced_tree=False, compact_nodes=False)
-        allowed = courant * self.l0
         found = 0.0
         for a in range(0, len(fast), self.ISOLATED_BLOCK):
             block = fast[a:a + self.ISOLATED_BLOCK]
@@ -267,6 +273,30 @@ class MpsSolver:
             reach = np.where(gap > self.re_l, np.maximum(allowed, 0.5 * (gap - self.re_s)), allowed)
             found = max(found, float((speed[block] * allowed / reach).max()))
         return found
+
+    def _connected(self, k: int) -> bool:
+        """Whether the list in use pairs fluid particle ``k`` with a particle now within
+        the Laplacian radius (a little inside it: a distance that rounds near the radius
+        is left to the k-d tree): then ``k`` is not isolated (:meth:`_isolated_speed`).
+        False means only that the list shows no such pair (the list was searched at
+        other positions); the caller then measures.  Measured 2026-12-24 over the
+        developed dam break's second with the dam-break settings: the rule was consulted
+        at 411 steps, and its k-d tree took 3.6 ms a consultation (a profile)."""
+        nb = self.neighbours
+        if nb.i is None or not len(nb.i):
+            return False
+        # the list's pairs with k: its own row (sorted by i) and the pairs (i, k) with i < k
+        start, stop = np.searchsorted(nb.i[:nb.n_head], [k, k + 1])
+        others = [nb.j[start:stop]]
+        if nb.n_head < len(nb.i):   # the dummies' tail, sorted by i too
+            a, b = np.searchsorted(nb.i[nb.n_head:], [k, k + 1]) + nb.n_head
+            others.append(nb.j[a:b])
+        others.append(nb.i[np.flatnonzero(nb.j == k)])
+        others = np.concatenate(others).astype(np.intp)
+        if not len(others):
+            return False
+        d = self.position[others] - self.position[k]
+        return bool((ops.row_squares(d) < (self.re_l * (1 - 1e-9)) ** 2).any())
 
     def _pairs(self, t: float) -> tuple[Pairs, Pairs, bool]:
         """The Verlet list's pairs (Laplacian weights only), the small-radius subset with

@@ -82,6 +82,30 @@ def test_particle_within_the_laplacian_radius_keeps_the_plain_limit(height):
     assert s.isolated_steps == 0
 
 
+@pytest.mark.parametrize("droplet", [False, True])
+def test_isolated_speed_from_the_list_is_the_trees(droplet):
+    """Where the list in use shows the fastest particle a neighbour within re_l, the
+    isolated rule takes its speed without a k-d tree (MpsSolver._connected); the result
+    is the tree's to the bit.  A droplet thrown 10 l0 up, fastest and isolated, goes to
+    the tree either way."""
+    s = _solver("mps.courant=0.2", "mps.courant_advection=0.4", "mps.courant_isolated=true")
+    s.step()                                          # a list in use
+    wave = math.sqrt(s.case.liquid.gravity * s.case.depth)
+    rng = np.random.default_rng(2)
+    s.velocity[:s.n_fluid] = rng.normal(0, 2 * wave, size=(s.n_fluid, s.dim))
+    if droplet:
+        top = _droplet(s, 10 * s.l0, 8 * wave)
+        s.velocity[:s.n_fluid] = rng.normal(0, 0.5 * wave, size=(s.n_fluid, s.dim))
+        s.velocity[top] = (0.0, 8 * wave)
+    speed2 = np.einsum("nd,nd->n", s.velocity[:s.n_fluid], s.velocity[:s.n_fluid])
+    fastest = int(np.argmax(speed2))
+    assert s._connected(fastest) is (not droplet)
+    mine = s._isolated_speed(speed2, 0.4, wave)
+    s._connected = lambda k: False                    # the tree alone
+    assert mine == s._isolated_speed(speed2, 0.4, wave)
+    assert (mine < math.sqrt(speed2.max())) is droplet
+
+
 def test_isolated_rule_changes_nothing_where_no_particle_is_isolated():
     """The still tank: the rule is never consulted (sqrt(g h) binds), the steps are the same
     bit for bit over 20 steps."""
