@@ -359,8 +359,8 @@ def _product(matrix, x: np.ndarray) -> np.ndarray:
 
 
 def _pcg(matrix, rhs, x0, preconditioner, tol, maxiter):
-    """Preconditioned CG, the arithmetic of SciPy's ``cg`` (1.11-1.17) operation for
-    operation, so the same iterates bit for bit (tested), called with what it needs
+    """Preconditioned CG, the arithmetic of SciPy's ``cg`` (its Python loop, SciPy 1.12
+    and later) operation for operation, so the same iterates bit for bit (tested), called with what it needs
     directly: the matrix's product (:func:`_product` for CSR) and the preconditioner's
     function (``apply``, a :func:`cycle_operator`'s V-cycle) in place of SciPy's
     LinearOperator wrappers and make_system.  Returns (x, iterations, relative

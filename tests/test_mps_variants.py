@@ -474,9 +474,12 @@ def test_pcg_is_scipys_cg_bit_for_bit(x0):
     cg's steps: the same iterate, iteration count, residual and flag bit for bit,
     converged, stopped at maxiter and with a zero right-hand side; on the whole CSR
     matrix and on the half-stored system."""
+    import scipy  # noqa: PLC0415
     import scipy.sparse.linalg as spla  # noqa: PLC0415
     from mps.pressure import AmgCg, SymmetricMatrix, _krylov, _pcg  # noqa: PLC0415
     import scipy.sparse as sp  # noqa: PLC0415
+    if tuple(int(p) for p in scipy.__version__.split(".")[:2]) < (1, 12):
+        pytest.skip("SciPy before 1.12 runs cg in Fortran, in an arithmetic of its own")
     k = 30
     lap = sp.kronsum(sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k)),
                      sp.diags_array([-1.0, 2.0, -1.0], offsets=[-1, 0, 1], shape=(k, k))).tocsr()
