@@ -459,33 +459,51 @@ class NeighbourList:
         # division (measured on the 530,000 pairs of the 1.5 mm dam break at t = 0.5 s,
         # where the list is rebuilt every step: 9 ms against lexsort's 44 ms, and no
         # gathers of the pairs afterwards)
-        n = np.int64(len(fluid_tank_frame) + (self.rigid_tree.n if self.rigid_tree is not None else 0))
-        key = pairs[:, 0].astype(np.int64)
-        key *= n
-        key += pairs[:, 1]
-        tail = None
-        if self.tail_from is not None:
-            # the tail's keys are raised by n^2 (below 2^63 up to 3e9 particles)
-            tail = pairs[:, 1] >= self.tail_from
-            key[tail] += n * n
-        del pairs, tail
+        key = self._keys(pairs[:, 0], pairs[:, 1])
+        del pairs
         key.sort()
+        i, j, n_head = self._unkeyed(key)
+        if keep_tree:
+            return i, j, n_head, fluid_tree
+        return i, j, n_head
+
+    def _keys(self, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+        """The keys ``i n + j`` of pairs ``(first, second)`` (``first < second``), int64,
+        the tail's (``second >= tail_from``) raised by ``n^2`` (below 2^63 up to 3e9
+        particles): sorted, they give the list's order (:meth:`_search`)."""
+        n = self._key_space()
+        key = first.astype(np.int64)
+        key *= n
+        key += second
+        if self.tail_from is not None:
+            key[second >= self.tail_from] += n * n
+        return key
+
+    def _unkeyed(self, key: np.ndarray):
+        """``(i, j, n_head)`` of sorted keys (:meth:`_keys`), ``j`` computed in ``key``'s
+        own memory.  int32 indices (half the list's memory: 18.2 MB on the 0.75 mm dam
+        break, 70 MB at 10 mm in 3D): the step gathers through the list in blocks of 2^16
+        pairs (pair_lists, the assembly's unknown mask), where int32 is as fast (measured
+        on 2.3 million pairs: 2.25 against 2.61 ms for one column, against 6.7 and 2.2 ms
+        for whole-array gathers, which numpy makes through a converted copy); the small
+        subset, which whole-array gathers use, is int64 (pair_lists), and ops.laplacian
+        (the first step's viscosity; adami-2012's at every step) converts the list once."""
+        n = self._key_space()
         n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
         key[n_head:] -= n * n
-        # int32 indices (half the list's memory: 18.2 MB on the 0.75 mm dam break, 70 MB
-        # at 10 mm in 3D): the step gathers through the list in blocks of 2^16 pairs
-        # (pair_lists, the assembly's unknown mask), where int32 is as fast (measured on
-        # 2.3 million pairs: 2.25 against 2.61 ms for one column, against 6.7 and 2.2 ms
-        # for whole-array gathers, which numpy makes through a converted copy); the small
-        # subset, which whole-array gathers use, is int64 (pair_lists), and ops.laplacian
-        # (the first step's viscosity; adami-2012's at every step) converts the list once
         index = np.int32 if n < 2**31 else np.intp
         i = key // n
         key -= i * n
-        i = i.astype(index, copy=False)
-        if keep_tree:
-            return i, key.astype(index, copy=False), n_head, fluid_tree
-        return i, key.astype(index, copy=False), n_head
+        return i.astype(index, copy=False), key.astype(index, copy=False), n_head
+
+    @staticmethod
+    def _ball_pairs(tree, centres: np.ndarray, particles: np.ndarray, radius: float, offset: int = 0):
+        """The pairs ``(particles[k], tree's point + offset)`` of every tree point within
+        ``radius`` of ``centres[k]``: two int64 arrays."""
+        near = tree.query_ball_point(centres, radius)
+        counts = np.fromiter((len(a) for a in near), dtype=np.int64, count=len(near))
+        found = np.fromiter((b for a in near for b in a), dtype=np.int64, count=int(counts.sum()))
+        return np.repeat(np.asarray(particles, dtype=np.int64), counts), found + offset
 
     def _key_space(self):
         """``n`` of the list's keys ``i n + j`` (:meth:`_search`; tail pairs raised by n^2)."""
@@ -526,23 +544,16 @@ class NeighbourList:
         # the strays' pairs within radius + skin, as a searched list would hold them
         # (the collision model moves particles after the search)
         reach = self.radius + skin
-        found_i, found_j = [], []
         # the strays' partners among the others, by their predicted places
-        for a, near in zip(stray, tree.query_ball_point(at, reach + 0.5 * skin)):
-            near = np.asarray(near, dtype=np.int64)
-            found_i.append(np.full(len(near), a, dtype=np.int64))
-            found_j.append(near)
+        found = [self._ball_pairs(tree, at, stray, reach + 0.5 * skin)]
         # strays with strays, at their actual places
         if len(stray) > 1:
             both = cKDTree(at).query_pairs(reach, output_type="ndarray")
-            found_i.append(stray[both[:, 0]])
-            found_j.append(stray[both[:, 1]])
+            found.append((stray[both[:, 0]], stray[both[:, 1]]))
         # strays with walls and dummies (fixed in the tank frame)
         if self.rigid_tree is not None:
-            for a, near in zip(stray, self.rigid_tree.query_ball_point(at, reach)):
-                found_i.append(np.full(len(near), a, dtype=np.int64))
-                found_j.append(np.asarray(near, dtype=np.int64) + self.n_fluid)
-        merged = self._merged(i, j, n_head, np.concatenate(found_i), np.concatenate(found_j))
+            found.append(self._ball_pairs(self.rigid_tree, at, stray, reach, self.n_fluid))
+        merged = self._merged(i, j, n_head, *(np.concatenate(part) for part in zip(*found)))
         return (i, j, n_head) if merged is None else merged
 
     def _merged(self, i, j, n_head, fi, fj):
@@ -550,24 +561,14 @@ class NeighbourList:
         repeats and self-pairs allowed) that it lacks, in its order (:meth:`_search`):
         ``(i, j, n_head)``, or None when it lacks none."""
         keep = fi != fj
-        fi, fj = np.minimum(fi[keep], fj[keep]), np.maximum(fi[keep], fj[keep])
-        n = self._key_space()
-        raised = (fj >= self.tail_from) if self.tail_from is not None else np.zeros(len(fj), dtype=bool)
-        new = np.unique(fi * n + fj + np.where(raised, n * n, 0))
-        key = i.astype(np.int64) * n + j
-        if self.tail_from is not None:
-            key[n_head:] += n * n
+        new = np.unique(self._keys(np.minimum(fi[keep], fj[keep]), np.maximum(fi[keep], fj[keep])))
+        key = self._keys(i, j)   # the list's order: sorted
         place = np.searchsorted(key, new)
         missing = (place == len(key)) | (key[np.minimum(place, len(key) - 1)] != new) if len(key) \
             else np.ones(len(new), dtype=bool)
         if not missing.any():
             return None
-        key = np.insert(key, place[missing], new[missing])
-        n_head = int(np.searchsorted(key, n * n)) if self.tail_from is not None else len(key)
-        key[n_head:] -= n * n
-        ri = key // n
-        key -= ri * n
-        return ri.astype(i.dtype, copy=False), key.astype(j.dtype, copy=False), n_head
+        return self._unkeyed(np.insert(key, place[missing], new[missing]))
 
     def complete(self, fluid_tank_frame: np.ndarray, moved: np.ndarray) -> bool:
         """Add to the list in use the pairs within the radius of the fluid particles
@@ -601,7 +602,7 @@ class NeighbourList:
                 return False
         columns = [np.ascontiguousarray(fluid_tank_frame[:, d]) for d in range(fluid_tank_frame.shape[1])]
         limit = self.radius ** 2
-        found_i, found_j = [], []
+        found = []
         for a in moved.tolist():
             near = np.flatnonzero(np.abs(columns[0] - columns[0][a]) < self.radius)
             d2 = np.zeros(len(near))
@@ -609,13 +610,10 @@ class NeighbourList:
                 diff = np.take(column, near) - column[a]
                 d2 += diff * diff
             near = near[d2 < limit]
-            found_i.append(np.full(len(near), a, dtype=np.int64))
-            found_j.append(near.astype(np.int64))
+            found.append((np.full(len(near), a, dtype=np.int64), near.astype(np.int64)))
         if self.rigid_tree is not None:
-            for a, near in zip(moved, self.rigid_tree.query_ball_point(fluid_tank_frame[moved], self.radius)):
-                found_i.append(np.full(len(near), a, dtype=np.int64))
-                found_j.append(np.asarray(near, dtype=np.int64) + self.n_fluid)
-        merged = self._merged(self.i, self.j, self.n_head, np.concatenate(found_i), np.concatenate(found_j))
+            found.append(self._ball_pairs(self.rigid_tree, fluid_tank_frame[moved], moved, self.radius, self.n_fluid))
+        merged = self._merged(self.i, self.j, self.n_head, *(np.concatenate(part) for part in zip(*found)))
         if merged is None:
             return False
         self.i, self.j, self.n_head = merged
