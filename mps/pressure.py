@@ -497,6 +497,13 @@ def sparsified(matrix, drop: float):
 SPARSIFY_CHUNK = 1 << 18
 
 
+def _segment_starts(indptr, r0, r1, a):
+    """The rows r0:r1 that hold entries and their first entries' offsets from a."""
+    counts = np.diff(indptr[r0:r1 + 1])
+    held = np.flatnonzero(counts)
+    return held, (indptr[r0:r1][held] - a)
+
+
 def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     """:func:`sparsified` of the full matrix that ``matrix`` stands for, computed from
     its half without forming the full matrix (which, built for it, set the step's peak
@@ -514,37 +521,60 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     against 8.5 MB on spheric10-roof at 5 mm.  A call, once per hierarchy build, takes
     1-7 % longer: 105.1-108.1 against 106.7-109.2 ms at 0.75 mm, 10.8-11.0 against
     11.6-11.7 and 18.0-18.3 against 18.5-19.2 ms at 5 mm (best and median of 5 calls, two
-    runs; 7-14 % before the two masks became one where no row is left whole)."""
+    runs; 7-14 % before the two masks became one where no row is left whole).
+
+    Each half row's largest magnitude is a reduction over its contiguous entries, the
+    strong couplings are counted per half row and per column in the same pass as the
+    weak mask, and with no row left whole those counts are the kept counts and the
+    weak entries' rows a repeat of the rows by their weak counts: the row of every
+    entry of the half (a gather, twice, and an index array as long as the half) is
+    formed only where a row is left whole.  The same result bit for bit
+    (2026-12-25: the previous code against this one on every third system of 60 steps
+    of spheric10-roof at 5 mm, the 3 mm dam break and spheric10-lateral-water at 10 mm,
+    and two of thesis-surge 3D at 15 mm, at drops 0.1, 0.25, 0.5 and 0.9; script).  A
+    call on the 0.75 mm dam break's first matrix (1.8 million entries of the half;
+    best of 5, two rounds, one process) 64.3 and 64.4 against 71.7 and 83.8 ms, its
+    traced peak above its input 31.9 against 31.7 MB."""
     if drop <= 0:
         return matrix.tocsr()
     upper, n = matrix.upper, matrix.shape[0]
     indptr, cols, data = upper.indptr, upper.indices, upper.data
     blocks = _row_blocks(indptr, SPARSIFY_CHUNK) if upper.nnz else []
 
-    # the largest off-diagonal magnitude of every full row: its half-row and its column
+    # the largest off-diagonal magnitude of every full row: its half-row (a contiguous
+    # segment: a reduction per row) and its column (scattered)
     row_max = np.zeros(n)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
         magnitude = np.abs(data[a:b])
-        np.maximum.at(row_max, _block_rows(indptr, r0, r1), magnitude)
+        held, starts = _segment_starts(indptr, r0, r1, a)
+        if len(held):
+            rows = held + r0
+            row_max[rows] = np.maximum(row_max[rows], np.maximum.reduceat(magnitude, starts))
         np.maximum.at(row_max, cols[a:b], magnitude)
         del magnitude
     weak = np.empty(upper.nnz, dtype=bool)
-    strong = np.zeros(n, dtype=np.int64)
+    # each full row's strong couplings: those of its half-row and those of its mirrors
+    row_strong = np.zeros(n, dtype=np.int32)
+    col_strong = np.zeros(n, dtype=np.int32)
+    row_weak = np.zeros(n, dtype=np.int32)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows = _block_rows(indptr, r0, r1)
-        t = np.take(row_max, rows)
+        counts = np.diff(indptr[r0:r1 + 1])
+        t = np.repeat(row_max[r0:r1], counts)
         t *= np.take(row_max, cols[a:b])
         np.sqrt(t, out=t)
         t *= drop
         w = weak[a:b]
         np.less(np.abs(data[a:b]), t, out=w)
-        strong += np.bincount(rows[~w], minlength=n)
-        strong += np.bincount(cols[a:b][~w], minlength=n)
-        del rows, t
+        del t
+        held, starts = _segment_starts(indptr, r0, r1, a)
+        if len(held):
+            row_weak[held + r0] = np.add.reduceat(w.view(np.int8), starts, dtype=np.int64)
+        row_strong[r0:r1] = counts - row_weak[r0:r1]
+        col_strong += np.bincount(cols[a:b][~w], minlength=n)
     # a row that would keep no coupling is left whole (its mirror entries may still go)
-    whole = strong == 0
+    whole = (row_strong + col_strong) == 0
 
     # a_ij is kept in row i unless weak or row i is left whole, its mirror a_ji in row j
     # likewise; with no row left whole (the usual case) the two masks are one
@@ -560,27 +590,40 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     # kept mirrors (the rows of the mirrors' source, transposed below).  Each block's
     # work is a function, so that no block's temporaries outlive it
     extra = np.zeros(n)
-    upper_count = np.zeros(n, dtype=np.int64)
-    lower_count = np.zeros(n, dtype=np.int64)
-    source_count = np.zeros(n, dtype=np.int64)
+    if any_whole:
+        upper_count = np.zeros(n, dtype=np.int64)
+        lower_count = np.zeros(n, dtype=np.int64)
+        source_count = np.zeros(n, dtype=np.int64)
+    else:
+        # no row left whole: an entry is kept in its row and its mirror in its column
+        # exactly when it is strong, so the strong counts are the kept counts
+        upper_count, lower_count, source_count = row_strong, col_strong, row_strong
 
     def count(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c, v = _block_rows(indptr, r0, r1), cols[a:b], data[a:b]
-        in_row = kept(a, b, rows)
-        in_col = kept(a, b, c) if any_whole else in_row
-        out = ~in_row
-        extra[:] += np.bincount(rows[out], v[out], minlength=n)
+        c, v = cols[a:b], data[a:b]
         if any_whole:
+            rows = _block_rows(indptr, r0, r1)
+            in_row = kept(a, b, rows)
+            in_col = kept(a, b, c)
+            out = ~in_row
+            extra[:] += np.bincount(rows[out], v[out], minlength=n)
             out = ~in_col
-        extra[:] += np.bincount(c[out], v[out], minlength=n)
-        upper_count[r0:r1] = np.bincount(rows[in_row] - r0, minlength=r1 - r0)
-        source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0) if any_whole \
-            else upper_count[r0:r1]
-        lower_count[:] += np.bincount(c[in_col], minlength=n)
+            extra[:] += np.bincount(c[out], v[out], minlength=n)
+            upper_count[r0:r1] = np.bincount(rows[in_row] - r0, minlength=r1 - r0)
+            source_count[r0:r1] = np.bincount(rows[in_col] - r0, minlength=r1 - r0)
+            lower_count[:] += np.bincount(c[in_col], minlength=n)
+        else:
+            # the weak entries in their order: each row's, rows ascending
+            out = weak[a:b]
+            dropped = v[out]
+            extra[r0:r1] += np.bincount(np.repeat(np.arange(r1 - r0, dtype=np.int32), row_weak[r0:r1]), dropped,
+                                          minlength=r1 - r0)
+            extra[:] += np.bincount(c[out], dropped, minlength=n)
 
     for r0, r1 in blocks:
         count(r0, r1)
+    del row_weak
     # the lower triangle: the kept mirrors as a CSR of the half's rows, transposed by
     # SciPy's counting sort (which leaves each row's columns ascending)
     source_indptr = np.zeros(n + 1, dtype=np.int64)
@@ -630,11 +673,12 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
 
     def place_upper(r0, r1):
         a, b = int(indptr[r0]), int(indptr[r1])
-        rows, c = _block_rows(indptr, r0, r1), cols[a:b]
-        k = np.flatnonzero(kept(a, b, rows))
+        c = cols[a:b]
+        k = np.flatnonzero(kept(a, b, _block_rows(indptr, r0, r1)) if any_whole else ~weak[a:b])
         first = np.zeros(r1 - r0, dtype=np.int64)
         np.cumsum(upper_count[r0:r1 - 1], out=first[1:])
-        at = np.take(diagonal_at[r0:r1] + 1 - first, rows[k] - r0) + np.arange(len(k))
+        # the kept entries' rows ascend, upper_count[r] of row r
+        at = np.repeat(diagonal_at[r0:r1] + 1 - first, upper_count[r0:r1]) + np.arange(len(k))
         out_cols[at] = c[k]
         out_vals[at] = data[a:b][k]
 
