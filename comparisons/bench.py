@@ -84,6 +84,7 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             t_end, builds = solver.t, solver.neighbours.builds
             rebuilds = solver.solver_rebuilds
             refreshes = solver.solver_refreshes
+            followed = solver.solver_followed
             kernel = resource.getrusage(resource.RUSAGE_SELF).ru_stime - kernel0
             # the timed steps' own phases and counts, before the untimed step below adds its own
             timings, rejected = dict(solver.timings), solver.rejected_steps
@@ -112,6 +113,8 @@ def _bench_mps_child(case_name: str, overrides: list[str], steps: int, warmup: i
             "neighbour_prefetched": prefetched,
             # mps.preconditioner_refresh: reused hierarchies whose finest level was refreshed
             "solver_refreshes": refreshes,
+            # mps.preconditioner_follow: rows whose change of kind a reused hierarchy followed
+            "solver_rows_followed": followed,
             # mps.max_correction_displacement: steps taken again with half the step (their
             # first attempts' time is in the wall time; steps counts the steps taken)
             "rejected_steps": rejected,

@@ -221,7 +221,10 @@ def assemble_pattern(pattern: CsrPattern, pi, pj, w, unknown, diag_extra, coeffi
     upper = pattern.upper(pattern.gather(source))
     del source
     upper.eliminate_zeros()
-    return SymmetricMatrix(upper, diag)
+    matrix = SymmetricMatrix(upper, diag)
+    # which rows are unknowns (the rest are identity rows): AmgCg follows its changes
+    matrix.unknown = unknown[:n]
+    return matrix
 
 
 def _kept_edges(i, j, unknown: np.ndarray, n: int, labels):
@@ -1042,6 +1045,11 @@ class AmgCg:
     iterations, 1,750-1,850 builds against 1,490-1,570.  The 2D dam break's 30 steps
     from rest never reach the price (12.0 iterations either way).
 
+    Between builds the finest smoother follows the rows that became known (free
+    surface) or unknown since the build (:meth:`_follow_unknowns`,
+    ``mps.preconditioner_follow``, on by default): a reused hierarchy's iterations grew
+    with those rows, not with its age.
+
     The age limit ``reuse`` (8) matters from rest only (2026-12-15, one core each): the
     dam break's 48 steps from rest with ``mps.preconditioner_reuse`` 8, 16 and 32 took
     79.0-81.6, 76.0-76.2 and 67.1-73.6 ms per step at 1.5 mm and 367-398, 328-360 and
@@ -1066,13 +1074,14 @@ class AmgCg:
     name = "amg-cg"
     krylov = staticmethod(_cg)
 
-    def __init__(self, reuse: int = 8, drop: float = 0.25, refresh: bool = False):
+    def __init__(self, reuse: int = 8, drop: float = 0.25, refresh: bool = False, follow: bool = True):
         # split_levels' cycle is these smoothers' (v_cycle applies them itself)
         assert self.SMOOTHERS == {"presmoother": ("gauss_seidel", {"sweep": "forward"}),
                                   "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
         self.reuse = reuse
         self.drop = drop
         self.refresh = refresh
+        self.follow = follow
         self.rebase = False  # refresh: the next reused solve sets the base (see __call__)
         self.refreshes = 0
         self.ml = None
@@ -1081,15 +1090,18 @@ class AmgCg:
         self.excess = 0     # iterations beyond the base since the last build
         self.rebuilds = 0
         self.rho = None     # the finest level's spectral radius, kept until invalidate()
+        self.fine_unknown = None   # the unknown rows the finest level's smoother stands for
+        self.followed = 0   # rows whose change of kind the finest smoother followed (_follow_unknowns)
 
     @classmethod
     def from_config(cls, cfg) -> "AmgCg":
         return cls(reuse=cfg.preconditioner_reuse, drop=cfg.preconditioner_drop,
-                   refresh=cfg.preconditioner_refresh)
+                   refresh=cfg.preconditioner_refresh, follow=cfg.preconditioner_follow)
 
     def invalidate(self) -> None:
         self.ml = None
         self.rho = None
+        self.fine_unknown = None
 
     def _build(self, matrix):
         # the spectral-radius estimates start from random vectors (numpy's global
@@ -1114,6 +1126,9 @@ class AmgCg:
             del fine
             csr_levels(self.ml)
             split_levels(self.ml)
+            unknown = getattr(matrix, "unknown", None)
+            self.fine_unknown = unknown.copy() if self.follow and unknown is not None and len(self.ml.levels) > 1 \
+                and getattr(self.ml.levels[0], "lower", None) is not None else None
         finally:
             np.random.set_state(saved)
         self.age = 0
@@ -1246,6 +1261,58 @@ class AmgCg:
         level.lower, level.upper, level.diag = triangles(sp.csr_matrix(fine, copy=True) if fine is matrix else fine)
         return matrix
 
+    def _follow_unknowns(self, matrix) -> None:
+        """The finest smoother of a reused hierarchy follows the rows that changed kind
+        since it was built.  A row that became known (a particle now on the free surface,
+        ``P = 0``) is an identity row of the system: its couplings in both triangles, its
+        row and its column, are set to zero and its diagonal to the system's.  A row that
+        became an unknown keeps no coupling (it had none, or they were set to zero) and
+        takes the system's diagonal: a Jacobi row.  The transfers and the coarse levels
+        stay as built; the cycle stays symmetric (the couplings go from both triangles),
+        so CG still applies.  The work is the changed rows' entries and their mirrors'.
+
+        Why: the reused hierarchy's iterations grow with the rows that became known since
+        its build, not with its age (2026-12-25, spheric10-roof 2D at 5 mm from rest,
+        script): 14 iterations at ages 1-5 while 0-8 rows changed, then 18, 24 with 8
+        and 23 more; after the next build 18, 21, 24, 26 with 11, 20, 27 and 33, where a
+        fresh hierarchy needed 13-14 and one with a fresh finest smoother but the old
+        coarse levels 14-15.  Over 60 steps from rest 15.5 and 13.7 iterations (steps
+        1-25, 26-60) against 16.8 and 15.6."""
+        unknown = getattr(matrix, "unknown", None)
+        if unknown is None or unknown.shape != self.fine_unknown.shape:
+            return
+        changed = np.flatnonzero(unknown != self.fine_unknown)
+        if not len(changed):
+            return
+        level = self.ml.levels[0]
+        now_known = changed[~unknown[changed]]
+        triangles = (level.lower, level.upper)
+        for tri, other in (triangles, triangles[::-1]):
+            start, stop = tri.indptr[now_known], tri.indptr[now_known + 1]
+            counts = stop - start
+            at = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            partners = tri.indices[at]
+            rows = np.repeat(now_known, counts)
+            off = partners != rows
+            tri.data[at[off]] = 0.0
+            # the mirrors (partner, k), in the other triangle's row of the partner
+            partners, rows = partners[off], rows[off]
+            start, stop = other.indptr[partners], other.indptr[partners + 1]
+            counts = stop - start
+            look = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            other.data[look[other.indices[look] == np.repeat(rows, counts)]] = 0.0
+        # every changed row takes the system's diagonal, in both triangles and the level's own
+        new = matrix.diag[changed]
+        level.diag[changed] = new
+        for tri in triangles:
+            start, stop = tri.indptr[changed], tri.indptr[changed + 1]
+            counts = stop - start
+            at = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            on = tri.indices[at] == np.repeat(changed, counts)
+            tri.data[at[on]] = np.repeat(new, counts)[on]
+        self.fine_unknown[changed] = unknown[changed]
+        self.followed += len(changed)
+
     def __call__(self, matrix, rhs, x0, tol, maxiter):
         t0 = time.perf_counter()
         rebuilt = self.ml is None or self.age >= self.reuse or self.excess >= self.BUILD_IN_ITERATIONS
@@ -1254,6 +1321,8 @@ class AmgCg:
             self._build(matrix)
         elif self.refresh:
             product = self._refresh(matrix)
+        elif self.fine_unknown is not None:
+            self._follow_unknowns(matrix)
         t1 = time.perf_counter()
         x, it, res, info = self.krylov(product, rhs, x0, self.preconditioner(), tol, maxiter)
         del product

@@ -180,7 +180,10 @@ class MpsRun:
                                           f"{self.case.mps.preconditioner_drop} of the strongest, kept up to "
                                           f"{self.case.mps.preconditioner_reuse} steps"
                                           + ("; a reused one's finest level sweeps the current matrix "
-                                             "(mps.preconditioner_refresh)" if self.case.mps.preconditioner_refresh else ""))
+                                             "(mps.preconditioner_refresh)" if self.case.mps.preconditioner_refresh else
+                                             "; a reused one's finest smoother follows the rows that became known "
+                                             "or unknown (mps.preconditioner_follow)"
+                                             if self.case.mps.preconditioner_follow else ""))
                        if self.case.mps.pressure_solver in ("amg-cg", "amg-bicgstab") else None,
                        "neighbour_builds": s.neighbours.builds, "neighbour_builds_skinless": s.neighbours.skinless_builds,
                        # mps.neighbour_prefetch: searches started in a thread ahead, and
@@ -189,6 +192,7 @@ class MpsRun:
                        "neighbour_prefetched": s.neighbours.prefetched if self.case.mps.neighbour_prefetch else None,
                        "preconditioner_builds": s.solver_rebuilds,
                        "preconditioner_refreshes": s.solver_refreshes,
+                       "preconditioner_rows_followed": s.solver_followed,
                        "pocket_particles_set_to_zero": s.pocket_particles,
                        # first-order-consistent only: unknown rows that kept the standard model
                        "rows_kept_standard": getattr(s.pressure_equation, "standard_rows", None),

@@ -144,6 +144,12 @@ class MpsSolver:
         return self.linear_solver.rebuilds
 
     @property
+    def solver_followed(self) -> int | None:
+        """Rows whose change of kind (known, unknown) a reused hierarchy's finest smoother
+        followed so far (``mps.preconditioner_follow``; None where the solver has none)."""
+        return getattr(self.linear_solver, "followed", None)
+
+    @property
     def solver_refreshes(self) -> int | None:
         """Reused hierarchies whose finest level was refreshed so far
         (``mps.preconditioner_refresh``; None without it)."""

@@ -179,6 +179,8 @@ class MpsConfig:
     preconditioner_drop: float = 0.25
     preconditioner_reuse: int = 8
     preconditioner_refresh: bool = False
+    # a reused amg hierarchy's finest smoother follows the rows that became known or unknown
+    preconditioner_follow: bool = True
     verlet_skin: float = 0.3
     neighbour_prefetch: bool = False
     reorder_interval: int = 100

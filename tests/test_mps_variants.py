@@ -762,6 +762,101 @@ def test_refresh_hands_cg_the_whole_matrix_of_the_half_stored_system():
     assert np.linalg.norm(b - systems[1] @ x) <= 1.01e-10 * np.linalg.norm(b)
 
 
+def _roof_system():
+    """A live pressure system of spheric10-roof 2D at 10 mm (three levels at max_coarse
+    500) and the solver whose hierarchy was built from it."""
+    from mps.step import last_pressure_matrix  # noqa: PLC0415
+    with last_pressure_matrix() as kept:
+        solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.01"]))
+        for _ in range(3):
+            solver.step()
+    return kept["matrix"]
+
+
+def _made_known(matrix, rows):
+    """The half-stored system with ``rows`` turned into identity rows (their couplings
+    gone from both halves, the diagonal of the other known rows), as assemble_pattern
+    writes a particle that came onto the free surface."""
+    import scipy.sparse as sp  # noqa: PLC0415
+    from mps.pressure import SymmetricMatrix  # noqa: PLC0415
+    upper = matrix.upper.tocoo()
+    keep = ~(np.isin(upper.row, rows) | np.isin(upper.col, rows))
+    new = sp.csr_matrix((upper.data[keep], (upper.row[keep], upper.col[keep])), shape=matrix.shape)
+    diag = matrix.diag.copy()
+    known_value = diag[~matrix.unknown][0] if (~matrix.unknown).any() else np.median(diag)
+    diag[rows] = known_value
+    out = SymmetricMatrix(new, diag)
+    out.unknown = matrix.unknown.copy()
+    out.unknown[rows] = False
+    return out
+
+
+def test_reused_hierarchy_follows_rows_that_became_known_and_unknown():
+    """mps.preconditioner_follow: on reuse, the finest smoother of a hierarchy built
+    from one system follows another whose rows K became known: rows and columns K lose
+    their couplings in both triangles and take the system's diagonal, every other entry
+    stays as built, the level's matrix stays symmetric, and so does the V-cycle (to
+    round-off: 1e-12 of the products).  CG then needs fewer iterations than with the
+    hierarchy left as built (measured here 20 against 31 with 60 of 3,526 rows made
+    known; a follow that left the level as built would give equal counts).  Back to the
+    first system, the rows K are unknowns with no coupling and the system's diagonal."""
+    from mps.pressure import AmgCg, _pcg, level_matrix  # noqa: PLC0415
+    first = _roof_system()
+    n = first.shape[0]
+    rng = np.random.default_rng(11)
+    interior = np.flatnonzero(first.unknown & (np.diff(first.upper.indptr) > 0))
+    rows = np.sort(rng.choice(interior, 60, replace=False))
+    second = _made_known(first, rows)
+    b = np.where(second.unknown, rng.standard_normal(n), 0.0)
+
+    followed = AmgCg()
+    followed(first, b, np.zeros(n), 1e-8, 500)
+    assert len(followed.ml.levels) > 1
+    built = level_matrix(followed.ml.levels[0]).tocsr().copy()
+    stale = AmgCg(follow=False)
+    stale(first, b, np.zeros(n), 1e-8, 500)
+    x, info, flag = followed(second, b, np.zeros(n), 1e-8, 500)
+    assert flag == 0 and not info.rebuilt and followed.followed == len(rows)
+    now = level_matrix(followed.ml.levels[0]).tocsr()
+    assert abs(now - now.T).max() == 0
+    expected = built.tolil()
+    for k in rows:
+        expected[k, :] = 0.0
+        expected[:, k] = 0.0
+        expected[k, k] = second.diag[k]
+    assert abs(now - expected.tocsr()).max() == 0
+    np.testing.assert_array_equal(followed.ml.levels[0].diag, now.diagonal())
+    # the cycle is symmetric
+    u, v = rng.standard_normal(n), rng.standard_normal(n)
+    cycle = followed.preconditioner().apply
+    assert abs(u @ cycle(v) - v @ cycle(u)) < 1e-12 * (abs(u @ cycle(v)) + abs(v @ cycle(u)))
+    _, stale_iterations, _, _ = _pcg(second, b, np.zeros(n), stale.preconditioner(), 1e-8, 500)
+    assert info.iterations < stale_iterations, (info.iterations, stale_iterations)
+    assert np.linalg.norm(b - second @ x) <= 1.01e-8 * np.linalg.norm(b)
+
+    # back to the first system: rows K are unknowns again, Jacobi rows of its diagonal
+    b1 = np.where(first.unknown, b, 0.0)
+    x, info, flag = followed(first, b1, np.zeros(n), 1e-8, 500)
+    assert flag == 0 and followed.followed == 2 * len(rows)
+    back = level_matrix(followed.ml.levels[0]).tocsr()
+    for k in rows[:5]:
+        assert back[k].nnz == 1 or np.count_nonzero(back[k].toarray()) == 1
+        assert back[k, k] == first.diag[k]
+    assert np.linalg.norm(b1 - first @ x) <= 1.01e-8 * np.linalg.norm(b1)
+
+
+def test_follow_lowers_the_iterations_from_rest():
+    """Over the first 30 steps of spheric10-roof 2D at 5 mm, rows come onto and off the
+    free surface (about 110 changes); the reused hierarchies that follow them need
+    fewer CG iterations (measured 14.2 against 16.8 a step; 1 fewer at least)."""
+    means = {}
+    for follow in (False, True):
+        solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.005", f"mps.preconditioner_follow={str(follow).lower()}"]))
+        means[follow] = np.mean([solver.step().iterations for _ in range(30)])
+        assert (solver.solver_followed > 0) == follow
+    assert means[True] < means[False] - 1.0, means
+
+
 def test_amg_reused_hierarchy_that_fails_is_replaced_in_the_same_solve(monkeypatch):
     solver, solve, builds = _scripted_amg(monkeypatch, [(10, 0), (500, 1), (4, 0)])
     solve()                                   # builds, 10 iterations
