@@ -144,8 +144,8 @@ class MpsRun:
             if str(data["fingerprint"]) != case_fingerprint(self.case):
                 from slosh.errors import CaseError  # noqa: PLC0415
                 raise CaseError("--resume", str(self.out), "the checkpoint there belongs to a different case or settings")
-            self.solver.restore({k: data[k] for k in ("t", "step", "position", "velocity", "pressure", "surface", "dt_last",
-                                                      "ids", "counters") if k in data})
+            self.solver.restore({k: data[k] for k in ("t", "step", "position", "velocity", "pressure", "guess", "surface",
+                                                      "dt_last", "ids", "counters") if k in data})
             self.rec.from_arrays(data)
         log.info("resumed from t = %.4f s, step %d", self.solver.t, self.solver.step_count)
         return True

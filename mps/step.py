@@ -169,6 +169,10 @@ class MpsSolver:
         y = self.layout.positions[:, 1]
         top = y[self.kind == FLUID].max(initial=0.0)
         self.pressure = np.where(self.kind != DUMMY, self.rho * self.case.liquid.gravity * np.maximum(top - y, 0), 0.0)
+        # the pressure solve's first guess: its last solution before the clamp (the
+        # hydrostatic pressure at the start)
+        self.guess = self.pressure.copy()
+        self._solution = None
         self.surface = np.zeros(self.size, dtype=bool)
         self.dt_last = 0.0
         self._last_pairs = None
@@ -182,7 +186,8 @@ class MpsSolver:
 
     def state(self) -> dict:
         return {"t": self.t, "step": self.step_count, "position": self.position, "velocity": self.velocity,
-                "pressure": self.pressure, "surface": self.surface, "dt_last": self.dt_last, "ids": self.ids,
+                "pressure": self.pressure, "guess": self.guess, "surface": self.surface, "dt_last": self.dt_last,
+                "ids": self.ids,
                 "counters": np.array([getattr(self, k) for k in self.COUNTERS], dtype=np.int64)}
 
     def restore(self, state: dict) -> None:
@@ -190,6 +195,9 @@ class MpsSolver:
         self.step_count = int(state["step"])
         for key in ("position", "velocity", "pressure", "surface"):
             setattr(self, key, np.array(state[key]))
+        # checkpoints written before the guess was kept: the pressure, the guess then
+        self.guess = np.array(state["guess"] if "guess" in state else state["pressure"])
+        self._solution = None
         # checkpoints written before the fluid was re-sorted hold no ids: the layout's order
         self.ids = np.array(state["ids"]) if "ids" in state else np.arange(self.size)
         self.dt_last = float(state["dt_last"])
@@ -418,7 +426,7 @@ class MpsSolver:
             self.pocket_particles += int(pockets.sum())
             matrix = assemble_pattern(pattern, pi, pj, w, unknown, diag_extra, coefficient)
         b = np.where(unknown[:n], -rhs[:n], 0.0)
-        x0 = np.where(unknown[:n], self.pressure[:n], 0.0)
+        x0 = np.where(unknown[:n], self.guess[:n], 0.0)
         t2 = time.perf_counter()
         self.timings["pressure_assembly"] += t2 - t1
         pressure = np.zeros(self.size)
@@ -427,6 +435,12 @@ class MpsSolver:
         pressure[:n] = np.where(unknown[:n], x, 0.0)
         self.timings["pressure_solve"] += time.perf_counter() - t2
         self.timings["pressure_setup"] += info.setup_s
+        # the next solve starts from this solution, not from the clamped pressure: the
+        # clamp makes that a worse guess than zero where the solution went negative
+        # (2026-12-25, spheric10-roof 2D at 5 mm, 60 systems each: from rest its residual
+        # was 0.99 of the right-hand side against 0.29 from the solution, 13.97 against
+        # 13.00 CG iterations; at t = 0.3 s 0.88 against 0.43, 13.52 against 13.43)
+        self._solution = pressure.copy()
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)
         t3 = time.perf_counter()
@@ -487,6 +501,9 @@ class MpsSolver:
             dt *= 0.5
             tank = None
         self.pressure, self.surface = stored, surface
+        # the solve's own solution where the standard equation gave one, else the pressure
+        self.guess = stored.copy() if self._solution is None else self._solution
+        self._solution = None
         t_new = self.t + dt
         self.t, self.dt_last = t_new, dt
         self.step_count += 1
@@ -578,7 +595,7 @@ class MpsSolver:
         order = np.lexsort(cell.T)   # the last coordinate is the primary key
         if np.array_equal(order, np.arange(nf)):
             return False
-        for array in (self.position, self.velocity, self.pressure, self.surface, self.ids):
+        for array in (self.position, self.velocity, self.pressure, self.guess, self.surface, self.ids):
             array[:nf] = array[:nf][order]
         self.invalidate_caches()
         return True

@@ -848,13 +848,45 @@ def test_reused_hierarchy_follows_rows_that_became_known_and_unknown():
 def test_follow_lowers_the_iterations_from_rest():
     """Over the first 30 steps of spheric10-roof 2D at 5 mm, rows come onto and off the
     free surface (about 110 changes); the reused hierarchies that follow them need
-    fewer CG iterations (measured 14.2 against 16.8 a step; 1 fewer at least)."""
+    fewer CG iterations (measured 13.2 against 15.7 a step; 1 fewer at least)."""
     means = {}
     for follow in (False, True):
         solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.005", f"mps.preconditioner_follow={str(follow).lower()}"]))
         means[follow] = np.mean([solver.step().iterations for _ in range(30)])
         assert (solver.solver_followed > 0) == follow
     assert means[True] < means[False] - 1.0, means
+
+
+def test_pressure_solve_starts_from_its_own_last_solution():
+    """The solve's first guess is its last solution before the negative pressures were
+    clamped (``MpsSolver.guess``), not the clamped pressure: in the first steps from rest
+    a fifth or more of the solution is negative (measured 0.46 of the unknowns below
+    -1 kPa at 5 mm), and the clamped pressure was then a guess no better than zero.
+    The fluid's pressure is that guess clamped, and the next solve is handed it."""
+    import mps.step as step_module  # noqa: PLC0415
+    solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.01"]))
+    guesses = []
+    real = step_module.solve
+
+    def spy(linear_solver, matrix, rhs, x0, *args):
+        guesses.append(x0.copy())
+        return real(linear_solver, matrix, rhs, x0, *args)
+
+    step_module.solve = spy
+    try:
+        for _ in range(3):
+            solver.step()
+            nf = solver.n_fluid
+            assert (solver.guess[:nf] < 0).any()
+            np.testing.assert_array_equal(solver.pressure[:nf], np.maximum(solver.guess[:nf], 0.0))
+        last = solver.guess.copy()
+        solver.step()
+    finally:
+        step_module.solve = real
+    n = len(guesses[-1])
+    given = guesses[-1]
+    np.testing.assert_array_equal(given[given != 0], last[:n][given != 0])
+    assert (given < 0).any()
 
 
 def test_amg_reused_hierarchy_that_fails_is_replaced_in_the_same_solve(monkeypatch):
