@@ -265,9 +265,13 @@ class ConsistentEquation:
         b = np.where(unknown, const - rhs[:nf], 0.0)
         t2 = time.perf_counter()
         s.timings["pressure_assembly"] += t2 - t1
-        x, info = solve(s.linear_solver, matrix, b, np.where(unknown, s.pressure[:nf], 0.0), s.cfg.solver_tolerance,
+        # which rows are unknowns: a reused amg hierarchy follows their changes
+        matrix.unknown = unknown
+        # the first guess: the last solution before the clamp (MpsSolver.guess)
+        x, info = solve(s.linear_solver, matrix, b, np.where(unknown, s.guess[:nf], 0.0), s.cfg.solver_tolerance,
                         s.cfg.solver_max_iterations, s.t, s.step_count)
         fluid = np.where(unknown, x, 0.0)
+        s._solution = np.concatenate([fluid, s.guess[nf:]])
         if s.cfg.clamp_negative_pressure:
             np.maximum(fluid, 0.0, out=fluid)
         pressure = np.concatenate([fluid, E @ fluid + e])

@@ -1302,7 +1302,7 @@ class AmgCg:
             look = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
             other.data[look[other.indices[look] == np.repeat(rows, counts)]] = 0.0
         # every changed row takes the system's diagonal, in both triangles and the level's own
-        new = matrix.diag[changed]
+        new = (matrix.diag if isinstance(matrix, SymmetricMatrix) else matrix.diagonal())[changed]
         level.diag[changed] = new
         for tri in triangles:
             start, stop = tri.indptr[changed], tri.indptr[changed + 1]
@@ -1362,7 +1362,12 @@ class AmgBicgstab(AmgCg):
 
     def _hierarchy_matrix(self, matrix):
         """The system's symmetric part, for the build and the refresh alike."""
-        return matrix if isinstance(matrix, SymmetricMatrix) else ((matrix + matrix.T) * 0.5).tocsr()
+        if isinstance(matrix, SymmetricMatrix):
+            return matrix
+        symmetric = ((matrix + matrix.T) * 0.5).tocsr()
+        if getattr(matrix, "unknown", None) is not None:
+            symmetric.unknown = matrix.unknown
+        return symmetric
 
     def _build(self, matrix):
         super()._build(self._hierarchy_matrix(matrix))

@@ -857,22 +857,27 @@ def test_follow_lowers_the_iterations_from_rest():
     assert means[True] < means[False] - 1.0, means
 
 
-def test_pressure_solve_starts_from_its_own_last_solution():
+@pytest.mark.parametrize("scheme", ["mlparticle-sjtu", "consistent"])
+def test_pressure_solve_starts_from_its_own_last_solution(scheme):
     """The solve's first guess is its last solution before the negative pressures were
     clamped (``MpsSolver.guess``), not the clamped pressure: in the first steps from rest
-    a fifth or more of the solution is negative (measured 0.46 of the unknowns below
-    -1 kPa at 5 mm), and the clamped pressure was then a guess no better than zero.
-    The fluid's pressure is that guess clamped, and the next solve is handed it."""
+    a fifth or more of the solution is negative (measured: the defaults 0.46 of the
+    unknowns below -1 kPa at 5 mm; the consistent equation 1,400 of 3,240 fluid
+    particles at 10 mm, down to -25 kPa), and the clamped pressure was then a guess no
+    better than zero.  The fluid's pressure is that guess clamped, and the next solve is handed it
+    (the consistent equation's too, which imports mps.step's solve)."""
+    import mps.consistent as consistent_module  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
-    solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.01"]))
+    solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.01", f"mps.scheme={scheme}"]))
+    module = consistent_module if scheme == "consistent" else step_module
     guesses = []
-    real = step_module.solve
+    real = module.solve
 
     def spy(linear_solver, matrix, rhs, x0, *args):
         guesses.append(x0.copy())
         return real(linear_solver, matrix, rhs, x0, *args)
 
-    step_module.solve = spy
+    module.solve = spy
     try:
         for _ in range(3):
             solver.step()
@@ -882,9 +887,11 @@ def test_pressure_solve_starts_from_its_own_last_solution():
         last = solver.guess.copy()
         solver.step()
     finally:
-        step_module.solve = real
+        module.solve = real
+    assert len(guesses) == 4
     n = len(guesses[-1])
     given = guesses[-1]
+    assert given.any()
     np.testing.assert_array_equal(given[given != 0], last[:n][given != 0])
     assert (given < 0).any()
 
