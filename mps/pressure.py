@@ -1276,8 +1276,8 @@ class AmgCg:
         script): 14 iterations at ages 1-5 while 0-8 rows changed, then 18, 24 with 8
         and 23 more; after the next build 18, 21, 24, 26 with 11, 20, 27 and 33, where a
         fresh hierarchy needed 13-14 and one with a fresh finest smoother but the old
-        coarse levels 14-15.  Over 60 steps from rest 15.5 and 13.7 iterations (steps
-        1-25, 26-60) against 16.8 and 15.6."""
+        coarse levels 13-16.  Over 60 steps from rest 14.20 and 13.53 iterations (steps
+        1-30, 31-60) against 16.80 and 15.33; docs/performance.md has the benchmark."""
         unknown = getattr(matrix, "unknown", None)
         if unknown is None or unknown.shape != self.fine_unknown.shape:
             return
