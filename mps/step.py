@@ -435,11 +435,12 @@ class MpsSolver:
         pressure[:n] = np.where(unknown[:n], x, 0.0)
         self.timings["pressure_solve"] += time.perf_counter() - t2
         self.timings["pressure_setup"] += info.setup_s
-        # the next solve starts from this solution, not from the clamped pressure: the
-        # clamp makes that a worse guess than zero where the solution went negative
-        # (2026-12-25, spheric10-roof 2D at 5 mm, 60 systems each: from rest its residual
-        # was 0.99 of the right-hand side against 0.29 from the solution, 13.97 against
-        # 13.00 CG iterations; at t = 0.3 s 0.88 against 0.43, 13.52 against 13.43)
+        # the next solve starts from this solution, not from the clamped pressure, which
+        # is a guess little better than zero where the solution went negative (2026-12-25,
+        # spheric10-roof 2D at 5 mm, whose roll starts impulsively; 60 systems each: from
+        # rest the clamped pressure left a residual of 0.99 of the right-hand side, the
+        # solution 0.29, zero 1; 13.97, 13.00 and 14.52 CG iterations; at t = 0.3 s 0.88,
+        # 0.43 and 1; 13.52, 13.43 and 13.50)
         self._solution = pressure.copy()
         if self.cfg.clamp_negative_pressure:
             np.maximum(pressure, 0.0, out=pressure)

@@ -860,11 +860,11 @@ def test_follow_lowers_the_iterations_from_rest():
 @pytest.mark.parametrize("scheme", ["mlparticle-sjtu", "consistent"])
 def test_pressure_solve_starts_from_its_own_last_solution(scheme):
     """The solve's first guess is its last solution before the negative pressures were
-    clamped (``MpsSolver.guess``), not the clamped pressure: in the first steps from rest
-    a fifth or more of the solution is negative (measured: the defaults 0.46 of the
-    unknowns below -1 kPa at 5 mm; the consistent equation 1,400 of 3,240 fluid
-    particles at 10 mm, down to -25 kPa), and the clamped pressure was then a guess no
-    better than zero.  The fluid's pressure is that guess clamped, and the next solve is handed it
+    clamped (``MpsSolver.guess``), not the clamped pressure: in the first steps of
+    spheric10-roof, whose roll starts impulsively (``theta0 sin(omega t)``, no ramp), a
+    large part of the solution is negative (measured: the defaults 0.47 of the fluid
+    particles below -1 kPa at 5 mm; the consistent equation 1,400 of 3,240 at 10 mm,
+    down to -25 kPa), and the clamped pressure was then a guess no better than zero.  The fluid's pressure is that guess clamped, and the next solve is handed it
     (the consistent equation's too, which imports mps.step's solve)."""
     import mps.consistent as consistent_module  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
