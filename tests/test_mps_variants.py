@@ -851,7 +851,8 @@ def test_follow_lowers_the_iterations_from_rest():
     fewer CG iterations (measured 13.2 against 15.7 a step; 1 fewer at least)."""
     means = {}
     for follow in (False, True):
-        solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.005", f"mps.preconditioner_follow={str(follow).lower()}"]))
+        solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.005",
+                                                        f"mps.preconditioner_follow={str(follow).lower()}"]))
         means[follow] = np.mean([solver.step().iterations for _ in range(30)])
         assert (solver.solver_followed > 0) == follow
     assert means[True] < means[False] - 1.0, means
@@ -864,8 +865,9 @@ def test_pressure_solve_starts_from_its_own_last_solution(scheme):
     spheric10-roof, whose roll starts impulsively (``theta0 sin(omega t)``, no ramp), a
     large part of the solution is negative (measured: the defaults 0.47 of the fluid
     particles below -1 kPa at 5 mm; the consistent equation 1,400 of 3,240 at 10 mm,
-    down to -25 kPa), and the clamped pressure was then a guess no better than zero.  The fluid's pressure is that guess clamped, and the next solve is handed it
-    (the consistent equation's too, which imports mps.step's solve)."""
+    down to -25 kPa), and the clamped pressure was then a guess little better than
+    zero.  The fluid's pressure is that guess clamped, and the next solve is handed it
+    (the consistent equation's too, spied on through its own module's ``solve``)."""
     import mps.consistent as consistent_module  # noqa: PLC0415
     import mps.step as step_module  # noqa: PLC0415
     solver = MpsSolver(load_case("spheric10-roof", ["mps.spacing=0.01", f"mps.scheme={scheme}"]))
