@@ -421,6 +421,14 @@ def _row_blocks(indptr, chunk: int):
     return list(zip(cuts[:-1].tolist(), cuts[1:].tolist()))
 
 
+def _row_entries(indptr, rows: np.ndarray) -> tuple:
+    """The stored entries of the CSR rows ``rows`` (any rows, in their order): their
+    positions, row after row, and each row's count."""
+    start = indptr[rows]
+    counts = indptr[rows + 1] - start
+    return np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum())), counts
+
+
 def _block_rows(indptr, r0: int, r1: int) -> np.ndarray:
     """The row of each stored entry of rows ``r0:r1`` of a CSR matrix (int32)."""
     return np.repeat(np.arange(r0, r1, dtype=np.int32), np.diff(indptr[r0:r1 + 1]))
@@ -501,10 +509,11 @@ SPARSIFY_CHUNK = 1 << 18
 
 
 def _segment_starts(indptr, r0, r1, a):
-    """The rows r0:r1 that hold entries and their first entries' offsets from a."""
+    """The rows r0:r1 that hold entries (from r0), their first entries' offsets from a,
+    and every row's count of entries."""
     counts = np.diff(indptr[r0:r1 + 1])
     held = np.flatnonzero(counts)
-    return held, (indptr[r0:r1][held] - a)
+    return held, (indptr[r0:r1][held] - a), counts
 
 
 def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
@@ -550,7 +559,7 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
         magnitude = np.abs(data[a:b])
-        held, starts = _segment_starts(indptr, r0, r1, a)
+        held, starts, _ = _segment_starts(indptr, r0, r1, a)
         if len(held):
             rows = held + r0
             row_max[rows] = np.maximum(row_max[rows], np.maximum.reduceat(magnitude, starts))
@@ -563,7 +572,7 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
     row_weak = np.zeros(n, dtype=np.int32)
     for r0, r1 in blocks:
         a, b = int(indptr[r0]), int(indptr[r1])
-        counts = np.diff(indptr[r0:r1 + 1])
+        held, starts, counts = _segment_starts(indptr, r0, r1, a)
         t = np.repeat(row_max[r0:r1], counts)
         t *= np.take(row_max, cols[a:b])
         np.sqrt(t, out=t)
@@ -571,7 +580,6 @@ def sparsified_half(matrix: "SymmetricMatrix", drop: float) -> sp.csr_matrix:
         w = weak[a:b]
         np.less(np.abs(data[a:b]), t, out=w)
         del t
-        held, starts = _segment_starts(indptr, r0, r1, a)
         if len(held):
             row_weak[held + r0] = np.add.reduceat(w.view(np.int8), starts, dtype=np.int64)
         row_strong[r0:r1] = counts - row_weak[r0:r1]
@@ -1288,26 +1296,20 @@ class AmgCg:
         now_known = changed[~unknown[changed]]
         triangles = (level.lower, level.upper)
         for tri, other in (triangles, triangles[::-1]):
-            start, stop = tri.indptr[now_known], tri.indptr[now_known + 1]
-            counts = stop - start
-            at = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            at, counts = _row_entries(tri.indptr, now_known)
             partners = tri.indices[at]
             rows = np.repeat(now_known, counts)
             off = partners != rows
             tri.data[at[off]] = 0.0
             # the mirrors (partner, k), in the other triangle's row of the partner
             partners, rows = partners[off], rows[off]
-            start, stop = other.indptr[partners], other.indptr[partners + 1]
-            counts = stop - start
-            look = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            look, counts = _row_entries(other.indptr, partners)
             other.data[look[other.indices[look] == np.repeat(rows, counts)]] = 0.0
         # every changed row takes the system's diagonal, in both triangles and the level's own
         new = (matrix.diag if isinstance(matrix, SymmetricMatrix) else matrix.diagonal())[changed]
         level.diag[changed] = new
         for tri in triangles:
-            start, stop = tri.indptr[changed], tri.indptr[changed + 1]
-            counts = stop - start
-            at = np.repeat(start - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
+            at, counts = _row_entries(tri.indptr, changed)
             on = tri.indices[at] == np.repeat(changed, counts)
             tri.data[at[on]] = np.repeat(new, counts)[on]
         self.fine_unknown[changed] = unknown[changed]
