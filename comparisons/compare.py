@@ -50,7 +50,9 @@ class Reference:
 
     @property
     def kind(self) -> str:
-        return "experiment" if self.experiment is not None else "run"
+        if self.experiment is None:
+            return "run"
+        return "published simulation" if self.experiment.is_simulation else "experiment"
 
     @property
     def on_own_clock(self) -> bool:

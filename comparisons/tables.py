@@ -79,10 +79,10 @@ def runs_table(scores: dict) -> Table:
 def probe_table(scores: dict, name: str) -> Table:
     ref = scores["reference"]["probes"].get(name)
     settings = scores.get("settings", {})
-    experiment = any(r["kind"] == "experiment" for r in scores.get("references", []))
+    experiment = any(r["kind"] in ("experiment", "published simulation") for r in scores.get("references", []))
     note = (f"Largest pressure per cycle of {fmt(settings.get('cycle_period_s'))} s above the threshold; simulated "
             f"pressures smoothed over {fmt(settings.get('smoothing_ms'))} ms (a sensor)"
-            + ("; experiment data as published" if experiment else "")
+            + ("; reference data as published" if experiment else "")
             + ". Errors compare the cycles each run covers; the reference row shows its whole record.")
     table = Table(f"Probe {name}: impact peaks (Pa)", ["method", "against", "impacts", "mean", "median", "std", "max",
                                                       "err mean", "err median", "err max", "first impacts: rel. error",
@@ -148,7 +148,7 @@ def surge_front_table(scores: dict) -> Table | None:
 
 def records_table(scores: dict) -> Table | None:
     fitted = any((m.get("records") or {}).get("release") == "fitted" for m in scores["methods"].values())
-    table = Table("Records against the experiment on its own clock"
+    table = Table("Records against the reference data on their own clock"
                   + (", after the fitted release time" if fitted else ""),
                   ["method", "release (ms)", "fitted release (ms)", "phase", "record", "points", "RMS difference",
                    "relative RMS", "mean", "reference mean", "mean error", "peak", "reference peak", "peak error",

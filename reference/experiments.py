@@ -16,6 +16,9 @@ Conversions done here, all stated in each series' ``note``:
 - Buchner's and Lobovsky et al.'s wall pressures are non-dimensional, ``t sqrt(g / H)``
   and ``p / (rho g H)``: given the MARIN column's ``H = 0.6`` m (:data:`BUCHNER_H`) and
   ``H = 0.3`` m (:data:`LOBOVSKY_H`), and water's ``rho``;
+- Abdolmaleki et al.'s Fluent records of Zhou et al.'s case (a published simulation,
+  ``abdolmaleki-2004``) are non-dimensional too, ``t sqrt(g / H)``, ``h / H`` and
+  ``p / (rho g H)`` with ``H = 0.6`` m (:data:`ZHOU_H`), on a clock that starts at the release;
 - Zhou et al. series start at about 3.3 s, not at the release, which the source does
   not give: the three are taken to share one clock (their first rows lie within 37 ms
   of each other) and re-zeroed together at the earliest first row (an assumption,
@@ -85,6 +88,11 @@ class Experiment:
     # named spans of the records (name, start s, end s, on the experiment's clock); the
     # first is where a comparison fits an unknown release time
     phases: tuple[tuple[str, float, float], ...] = ()
+
+    @property
+    def is_simulation(self) -> bool:
+        """True for a published simulation (every series numerical), not a measurement."""
+        return bool(self.series) and all(s.kind == "numerical" for s in self.series.values())
 
     def for_probe(self, name: str) -> list[Series]:
         return [s for s in self.series.values() if s.quantity == "pressure" and s.target == name]
@@ -195,6 +203,22 @@ def _zhou() -> dict[str, Series]:
     return {name: Series(**{**s.__dict__, "x": s.x - origin}) for name, s in raw.items()}
 
 
+def _abdolmaleki() -> dict[str, Series]:
+    """Abdolmaleki et al.'s Fluent VOF of Zhou et al.'s dam break, published as
+    (t sqrt(g/H), h/H) and (t sqrt(g/H), p/(rho g H)); in s, m and Pa with H = 0.6 m."""
+    scale = math.sqrt(GRAVITY / ZHOU_H)
+    note = (f"t = T / sqrt(g / H), h = (h/H) H, p = P rho g H with H = {ZHOU_H} m, rho = 1000 kg/m^3, "
+            f"g = {GRAVITY} m/s^2 (the data are non-dimensional); a simulation: t = 0 at the release")
+    out = {}
+    for name, quantity, y_scale, unit in (("h1", "gauge", ZHOU_H, "m"), ("h2", "gauge", ZHOU_H, "m"),
+                                          ("p2", "pressure", 1000.0 * GRAVITY * ZHOU_H, "Pa")):
+        target = name.upper()
+        out[name] = _series(f"dambreak/openmps_abdolmaleki2004_fluent_{name}.csv", name, quantity, "numerical",
+                            f"Fluent VOF of Abdolmaleki et al. 2004, {target}", 1.0 / scale, y_scale, y_unit=unit,
+                            target=target, note=note)
+    return out
+
+
 def _wall_pressures(files: dict[str, tuple[str, str, str]], height: float) -> dict[str, Series]:
     """Wall pressures published as (t sqrt(g/H), p / (rho g H)), ``files`` mapping a
     name to (file, probe, label); returned in s and Pa with the column height H and
@@ -213,7 +237,8 @@ def _phases_at(height: float, phases: tuple[tuple[str, float, float], ...]) -> t
     return tuple((name, start / scale, end / scale) for name, start, end in phases)
 
 
-BUCHNER_H = 0.6  # m: the MARIN column's height (Zhou et al. 1999), which Buchner's data leave free
+ZHOU_H = 0.6  # m: the MARIN column's height (Zhou et al. 1999; OpenMps's case)
+BUCHNER_H = ZHOU_H  # m: which Buchner's data leave free
 LOBOVSKY_H = 0.3  # m: the column of PySPH's case, whose probes at x = 1610 mm = 161 H / 30 fix it
 
 # The MARIN records' phases, on their clocks (H = 0.6 m): the incident flow up to the
@@ -275,6 +300,11 @@ REGISTRY: dict[str, _Entry] = {
         # incident flow only: its arrival, the wall's run-up and its pressure; from 1.0 s
         # the water piled against the wall loads it steadily.
         phases=MARIN_PHASES),
+    "abdolmaleki-2004": _Entry(
+        "dambreak-zhou-1999", "Fluent VOF of the MARIN dam break of Zhou et al. (a published simulation)",
+        "K. Abdolmaleki, K. P. Thiagarajan, M. T. Morris-Thomas (2004), Simulation of the dam break problem and "
+        "impact flows using a Navier-Stokes solver, 15th Australasian Fluid Mechanics Conf., Sydney",
+        None, _abdolmaleki, phases=MARIN_PHASES),
     "buchner-2002": _Entry(
         "dambreak-buchner-2002", "MARIN 2D dam break, column 2H x H, tank 5.366 H, wall pressure at 0.2 H",
         "B. Buchner (2002), Green water on ship-type offshore structures, PhD thesis, Delft University of Technology",

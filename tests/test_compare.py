@@ -87,6 +87,17 @@ def test_compare_defaults_to_the_case_experiment_then_finest_vof(tmp_path, capsy
     gauge = out["methods"]["mps"]["gauges"]["centre"]
     assert gauge["source"] == "vof" and gauge["error"]["phase_lag_s"] == pytest.approx(-0.02, abs=1e-4)
     json.dumps(out, allow_nan=False)  # strict JSON: NaN written as null
+    assert [r["kind"] for r in out["references"]] == ["experiment", "run"]
+
+
+def test_a_published_simulation_is_named_so_as_a_reference():
+    from comparisons.compare import Reference  # noqa: PLC0415
+    from reference.experiments import load_experiment  # noqa: PLC0415
+    fluent = Reference("experiment:abdolmaleki-2004", experiment=load_experiment("abdolmaleki-2004"))
+    zhou = Reference("experiment:zhou-1999", experiment=load_experiment("zhou-1999"))
+    assert (fluent.kind, zhou.kind) == ("published simulation", "experiment")
+    # Fluent's clock starts at the release: its records are scored on the runs' clock
+    assert not fluent.on_own_clock and zhou.on_own_clock
 
 
 def test_compare_prints_tables_and_refuses_a_missing_run(tmp_path, capsys):

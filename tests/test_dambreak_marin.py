@@ -27,7 +27,7 @@ import shutil
 
 import pytest
 
-from comparisons import compare
+from comparisons import compare, metrics
 from mps.runner import run_case
 from reference.experiments import load_experiment
 from slosh.case import load_case
@@ -141,6 +141,62 @@ def test_mps_wall_pressure_follows_the_experiment_in_the_incident_flow(mps_score
     # 20 %: the sensor averages over a disc 90 mm across, the MPS probe over its kernel
     # (42 mm in radius at 20 mm); impact pressures scatter between repetitions
     assert_mean_within(mps_scores, "incident flow", "P2", 0.2)
+
+
+# --------------------------------------------------------------------------- Abdolmaleki et al. (2004)
+# A published simulation of the same case: Fluent's VOF (reference/experiments.py,
+# ``abdolmaleki-2004``), its records on a clock that starts at the release.
+def test_published_fluent_reads_p2_low_as_these_methods_do():
+    """Fluent's records against Zhou et al.'s, put on the experiment's clock by one
+    fitted release time, as this suite's runs are (no run of ours here): its heights
+    follow the experiment as ours do, and its P2 is far below the experiment's over the
+    incident flow, as ours is (test_mps_wall_pressure_follows_the_experiment_in_the_
+    incident_flow): the deficit is not this suite's alone.  Measured 2026-12-25: release
+    53.7 ms; H1 -8.1 %, H2 -0.3 %, P2 -35.3 % (MPS -39 to -50 %, interFoam -46 %).
+    Fluent's P2 rises with the experiment's (a quarter of its peak 8 ms earlier) and
+    peaks at 3.0 kPa at 0.8 s, then falls to 1.4 kPa by 1.2 s, where the experiment's
+    stays at 3.2 kPa and ours rise over 0.3-0.5 s to 2.5-3 kPa."""
+    zhou, fluent = load_experiment("zhou-1999"), load_experiment("abdolmaleki-2004")
+    records = {s.target: (fluent.series[name].x, fluent.series[name].y, s.x, s.y) for name, s in zhou.series.items()}
+    _, end = zhou.phases[0][1:]
+    fit = metrics.shared_release_delay(records, max_delay=0.5 * end, window=(0.0, end))
+    assert not fit["at_bound"], f"release {fit['delay']:.4f} s at the end of its range"
+    error = {name: e["mean_relative_error"] for name, e in fit["records"].items()}
+    # the heights: the 15 % this suite's runs meet (check_release_and_heights)
+    assert abs(error["H1"]) < 0.15 and abs(error["H2"]) < 0.15, error
+    # P2: more than 25 % low, where the 20 % that this suite's tests would allow a
+    # simulation (the sensor's disc against a probe's kernel) is the criterion missed
+    assert error["P2"] < -0.25, error
+
+
+def check_against_fluent(scores: dict) -> None:
+    # Fluent's clock starts at the release, as the runs' do: the release fitted as if it
+    # did not lies within 20 ms of 0 (measured 3.3 ms MPS, 0 interFoam), where a wrong
+    # time scale in the loader (sqrt(g / H)) would move the surge's arrivals by 1 % of
+    # their 0.4-0.7 s for every 1 % of error
+    assert abs(scores["fitted_release_delay_s"]) < 0.02, scores["fitted_release_delay_s"]
+    incident = scores["phases"]["incident flow"]
+    for gauge in ("H1", "H2"):
+        # 10 %, the agreement of the two methods here (test_mps_and_vof_agree_in_the_
+        # incident_flow); measured MPS +3.4 / +5.6 %, interFoam +1.4 / +3.6 %
+        assert abs(incident[gauge]["mean_relative_error"]) < 0.10, f"{gauge}: {incident[gauge]}"
+    # 25 %: as between MPS and interFoam at P2, and the curves' shapes differ (Fluent's
+    # falls after its peak, ours rise slowly; above); measured MPS -15.2 %, interFoam -20.8 %
+    # (at 10 mm -8.3 % and -18.6 %, heights +2.4 to +4.5 %: docs/findings.md)
+    p2 = incident["P2"]["mean_relative_error"]
+    assert abs(p2) < 0.25, f"P2 mean error against Fluent {p2:+.3f}"
+
+
+def test_mps_records_follow_the_published_fluent(mps_run):
+    """The same case by a published VOF code (Fluent), on the release's clock, no time
+    fitted: the MPS heights and P2 follow it closer than they follow the experiment."""
+    check_against_fluent(records(mps_run, "abdolmaleki-2004", release="known"))
+
+
+def test_vof_records_follow_the_published_fluent(vof_run):
+    """interFoam against Fluent: two VOF codes on the same case."""
+    assert vof_run.manifest["status"] == "complete"
+    check_against_fluent(records(vof_run, "abdolmaleki-2004", release="known"))
 
 
 # --------------------------------------------------------------------------- Buchner (2002)

@@ -75,6 +75,14 @@ def test_other_sets_units():
     # in the file): P2's first row, 3.3603 s in the file, keeps its 37.1 ms offset
     assert min(s.x[0] for s in zhou.series.values()) == 0.0
     assert zhou.series["p2"].x[0] == pytest.approx(3.360259079476734 - 3.323178074741667, abs=1e-12)
+    # Abdolmaleki et al.'s Fluent records are non-dimensional, on the release's clock: the
+    # P2 file's second row is T = 1.2092364948725627, p/(rho g H) = -0.0033640377508761254
+    fluent = experiments.load_experiment("abdolmaleki-2004")
+    assert fluent.release_known and {s.kind for s in fluent.series.values()} == {"numerical"}
+    p2 = fluent.series["p2"]
+    assert p2.x[1] == pytest.approx(1.2092364948725627 / math.sqrt(9.81 / 0.6), rel=1e-12)
+    assert p2.y[1] == pytest.approx(-0.0033640377508761254 * 1000 * 9.81 * 0.6, rel=1e-12)
+    assert fluent.series["h1"].y_unit == "m" and fluent.phases == zhou.phases
 
 
 def test_case_references_resolve_to_their_data():
@@ -90,8 +98,13 @@ def test_case_references_resolve_to_their_data():
     assert set(referenced.values()) == {"spheric10-lateral-water", "martin-moyce-1952-a2.25in", "koshizuka-oka-1996",
                                         "zhou-1999", "buchner-2002", "lobovsky-2014",
                                         "akyildiz-unal-2006"}
+    # the data sets no case names as its reference (a published simulation) still fit their case
+    for exp_id in set(experiments.list_experiments()) - set(referenced.values()):
+        exp = experiments.load_experiment(exp_id)
+        case = load_case(exp.case)
+        assert {s.target for s in exp.series.values()} <= {p.name for p in case.probes} | {g.name for g in case.gauges}
     assert experiments.resolve("linear") is None and experiments.resolve(None) is None
-    with pytest.raises(KeyError, match="known: akyildiz"):
+    with pytest.raises(KeyError, match="known: abdolmaleki-2004, akyildiz"):
         experiments.resolve("experiment:nonesuch")
 
 
@@ -102,7 +115,7 @@ def test_copies_are_byte_identical_to_shared_data():
     # names its own source
     not_shared = {"spheric10_lateral_water_roll_motion.csv"}
     files = [p for p in experiments.DATA_DIR.rglob("*") if p.suffix in (".csv", ".tsv") and p.name not in not_shared]
-    assert len(files) == 27
+    assert len(files) == 30
     for path in files:
         relative = path.relative_to(experiments.DATA_DIR).as_posix()
         source = mapping.get(relative, relative.replace("koshizuka_oka1996_shape/",
