@@ -66,7 +66,8 @@ def _liquid_polygon(case) -> np.ndarray:
 
 
 def case_figure(case) -> bytes:
-    """The tank section with its liquid, baffles, probes (dots) and gauges (dashed)."""
+    """The tank section with its liquid, baffles, obstacles (grey), probes (dots) and
+    gauges (dashed)."""
     tank = case.tank
     fig, ax = plt.subplots(figsize=(7.5, 7.5 * min(tank.height / tank.length, 0.9) + 0.6))
     outline = tank_outline(tank)
@@ -77,6 +78,9 @@ def case_figure(case) -> bytes:
         x0, x1, y0, y1 = baffle_rectangle(b, tank)
         ax.fill([x0, x1, x1, x0], [y0, y0, y1, y1], color="k") if x1 - x0 > 0 and y1 - y0 > 0 else \
             ax.plot([x0, x1], [y0, y1], color="k", lw=3)
+    for o in tank.obstacles:
+        (x0, x1), (y0, y1) = o.bounds(tank)[:2]
+        ax.fill([x0, x1, x1, x0], [y0, y0, y1, y1], color="0.35", label=None)
     for g in case.gauges:
         ax.axvline(g.x, color="tab:green", ls="--", lw=1)
         ax.annotate(g.name, (g.x, tank.height), xytext=(2, -12), textcoords="offset points", color="tab:green",

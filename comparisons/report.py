@@ -164,7 +164,7 @@ def mode_list(case) -> tuple[list[dict], str]:
         return out, "reference.modes, finite elements"
     except Exception as exc:  # noqa: BLE001  (absent or failing module: fall back, and say why)
         reason = f"reference.modes unavailable ({type(exc).__name__}: {exc})"
-    if case.tank.baffles or case.tank.chamfers:
+    if case.tank.baffles or case.tank.chamfers or case.tank.obstacles:
         return [], reason + "; no closed form for baffled or chamfered tanks"
     g, h, L = case.liquid.gravity, case.depth, case.tank.length
     out = []

@@ -55,7 +55,8 @@ QUICK_MPS_DT = {("spheric10-lateral-water", "mlparticle-sjtu"): 0.0005}
 def quick_overrides(case) -> dict:
     """Coarse settings for any case: the case's own entry in :data:`QUICK` (with its MPS
     step for the case's scheme, :data:`QUICK_MPS_DT`), else twice
-    the MPS spacing (capped so that the depth keeps 8 particles), VOF cells of that size,
+    the MPS spacing (capped so that the depth keeps 8 particles and every obstacle
+    ``mps.re_laplacian`` spacings of thickness), VOF cells of that size,
     and at most three excitation periods (3 s without excitation)."""
     if case.name in QUICK:
         quick = dict(QUICK[case.name])
@@ -65,6 +66,8 @@ def quick_overrides(case) -> dict:
         return quick
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
     spacing = min(2 * case.mps.spacing, smallest / 8)
+    for o in case.tank.obstacles:   # an obstacle stays re_laplacian spacings thick (slosh.case)
+        spacing = min(spacing, min(high - low for low, high in o.bounds(case.tank)) / case.mps.re_laplacian)
     period = compare.excitation_period(case.to_dict())
     # rounded up to 10 ms: OpenFOAM writes times to its own precision, so round ends are safer
     duration = min(case.run.duration, math.ceil(100 * 3 * period) / 100 if period else 3.0)
@@ -103,7 +106,7 @@ def support(case, method: str) -> tuple[bool, str]:
                                f"table also has {', '.join(sorted(other))})")
         elif kind not in compare.LINEAR_DOFS:
             return False, f"not applicable: linear theory here covers surge and roll only (motion is {kind})"
-        if case.tank.baffles or case.tank.chamfers:
+        if case.tank.baffles or case.tank.chamfers or case.tank.obstacles:
             return False, "not applicable: linear forced response is for unbaffled rectangular tanks"
         eps = compare.amplitude_parameter(case.to_dict())
         if not eps < compare.LINEAR_LIMIT:

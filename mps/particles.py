@@ -12,8 +12,9 @@ solid site within ``1.5 l0`` of a site inside the tank (fluid or empty) is a
 within the number-density radius of a wall particle is a *dummy* particle (it only
 fills the number density and takes the pressure of its nearest wall particle).
 
-The tank's length, height and width are snapped to whole spacings and baffles to
-the lattice; the snapped geometry is recorded (``Layout.snapped``).  Thin baffles
+The tank's length, height and width are snapped to whole spacings and baffles and
+obstacles (solid boxes) to the lattice; the snapped geometry is recorded
+(``Layout.snapped``).  Thin baffles
 are at least six lattice layers thick (a wall layer and two dummy layers for each
 face, plus one), so that no pair interaction reaches through the plate at the
 Laplacian radius ``4.01 l0``.
@@ -93,6 +94,17 @@ def build_layout(case) -> Layout:
         # the plate's faces (half a spacing outside its outermost sites), clipped to the tank
         snapped_baffles.append({"x": [max(0.0, (xa - 1) * l0), min(nx * l0, xb * l0)],
                                 "y": [max(0.0, (ya - 1) * l0), min(ny * l0, yb * l0)]})
+    snapped_obstacles = []
+    for obstacle in tank.obstacles:
+        block = np.ones(len(idx), dtype=bool)
+        faces = []
+        for axis, (low, high) in enumerate(obstacle.bounds(tank)):
+            # the sites whose centres, (k - 1/2) l0, lie inside [low, high] snapped to the lattice
+            k0, k1 = int(round(low / l0)) + 1, int(round(high / l0))
+            block &= (idx[:, axis] >= k0) & (idx[:, axis] <= k1)
+            faces.append([(k0 - 1) * l0, k1 * l0])
+        solid |= block
+        snapped_obstacles.append(dict(zip("xyz", faces)))
     interior = ~solid & inside
     # wall: solid within 1.5 l0 of the tank interior; dummy: solid within re of a wall particle
     tree_interior = cKDTree(idx[interior])
@@ -110,7 +122,7 @@ def build_layout(case) -> Layout:
                            np.full(len(dummy_idx), DUMMY)]).astype(np.int8)
     dummy_parent = dummy_parent + len(fluid_idx)   # global index of the parent wall particle
     snapped = {"length": nx * l0, "height": ny * l0, "width": (nz * l0 if dim == 3 else tank.width),
-               "baffles": snapped_baffles,
+               "baffles": snapped_baffles, "obstacles": snapped_obstacles,
                "max_relative_change": max(abs(nx * l0 - tank.length) / tank.length,
                                           abs(ny * l0 - tank.height) / tank.height,
                                           abs(nz * l0 - tank.width) / tank.width if dim == 3 else 0.0)}

@@ -128,10 +128,13 @@ class MpsSolver:
         self.outside_retries = 0  # of those, the ones taken again only for particles out through a wall
         self.near_surface = np.zeros(0, dtype=bool)
         self.interior_density = math.nan
-        # the solid boxes of the tank frame: the fluid's box and the baffles' (snapped)
+        # the tank frame's boxes (snapped): the fluid's and the solids'
         size = self.layout.snapped
         self.extent = np.array([size["length"], size["height"]] + ([size["width"]] if self.dim == 3 else []))
-        self.baffle_boxes = [(b["x"], b["y"]) for b in size.get("baffles", [])]
+        # solid boxes inside the tank as (low, high) per axis: baffles span the width (3D)
+        width = [[0.0, self.extent[2]]] if self.dim == 3 else []
+        self.solid_boxes = ([np.array([b["x"], b["y"]] + width).T for b in size.get("baffles", [])]
+                            + [np.array([o[a] for a in "xyz"[:self.dim]]).T for o in size.get("obstacles", [])])
         self.neighbours = NeighbourList(self.n_fluid, self.re_l, cfg.verlet_skin * self.l0, self.rigid_tank,
                                         tail_from=self.n_active, prefetch=cfg.neighbour_prefetch)
         self.timings = defaultdict(float)
@@ -623,8 +626,8 @@ class MpsSolver:
         return 2 * self.dim / (self.ref.lam * self.ref.n0_laplacian) * lap[:self.n_fluid]
 
     def _reflect_off_walls(self, t: float, tank: np.ndarray | None = None) -> int:
-        """Fluid particles behind a wall face (the tank's faces and the baffles' faces, in
-        the tank frame) are mirrored back across it, and the normal component of their
+        """Fluid particles behind a wall face (the tank's faces and those of the baffles and
+        obstacles, in the tank frame) are mirrored back across it, and the normal component of their
         velocity relative to the wall, if it points into the wall, is reversed and scaled
         by the collision restitution.  Returns how many were (``wall_reflections`` counts
         them over the run, and ``run.json`` reports it).
@@ -647,8 +650,8 @@ class MpsSolver:
         behind = np.zeros(len(tank), dtype=bool)
         for d in range(tank.shape[1]):   # a column at a time (NumPy's .any(axis=1) is slow)
             behind |= (tank[:, d] < 0) | (tank[:, d] > self.extent[d])
-        for (x0, x1), (y0, y1) in self.baffle_boxes:
-            behind |= (tank[:, 0] > x0) & (tank[:, 0] < x1) & (tank[:, 1] > y0) & (tank[:, 1] < y1)
+        for low, high in self.solid_boxes:
+            behind |= self._in_box(tank, low, high)
         rows = np.flatnonzero(behind)
         if len(rows) == 0:
             return 0
@@ -666,21 +669,32 @@ class MpsSolver:
         for axis in range(self.dim):
             mirror(p[:, axis] < 0, axis, 0.0, -1)
             mirror(p[:, axis] > self.extent[axis], axis, self.extent[axis], +1)
-        for (x0, x1), (y0, y1) in self.baffle_boxes:
-            inside = (p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1)
+        for low, high in self.solid_boxes:
+            inside = self._in_box(p, low, high)
             if not inside.any():
                 continue
-            # the nearest of the box's faces that are not on the tank's own walls
-            gaps = np.column_stack([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])
-            on_tank = np.array([x0 <= 0.0, x1 >= self.extent[0], y0 <= 0.0, y1 >= self.extent[1]])
+            # the nearest of the box's faces that are not on the tank's own walls (faces
+            # low and high of each axis in turn)
+            gaps = np.column_stack([g for axis in range(self.dim) for g in (p[:, axis] - low[axis], high[axis] - p[:, axis])])
+            on_tank = np.array([v for axis in range(self.dim) for v in (low[axis] <= 0.0, high[axis] >= self.extent[axis])])
             gaps[:, on_tank] = np.inf
             nearest = np.argmin(gaps, axis=1)
-            for face, (axis, value, outward) in enumerate([(0, x0, +1), (0, x1, -1), (1, y0, +1), (1, y1, -1)]):
+            faces = [(axis, value, outward) for axis in range(self.dim)
+                     for value, outward in ((low[axis], +1), (high[axis], -1))]
+            for face, (axis, value, outward) in enumerate(faces):
                 mirror(inside & (nearest == face), axis, value, outward)
         self.position[rows] = self.motion.to_inertial(p, t)
         self.velocity[rows] = self.motion.velocity(self.position[rows], t) + rel @ R.T
         self.wall_reflections += len(rows)
         return len(rows)
+
+    @staticmethod
+    def _in_box(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """Which ``points`` lie strictly inside the box ``[low, high]`` (tank frame)."""
+        inside = np.ones(len(points), dtype=bool)
+        for axis in range(len(low)):
+            inside &= (points[:, axis] > low[axis]) & (points[:, axis] < high[axis])
+        return inside
 
     OUTSIDE_MARGIN = 1.0   # in spacings: a fluid particle further out has left the tank
 

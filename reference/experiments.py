@@ -13,9 +13,10 @@ Conversions done here, all stated in each series' ``note``:
   case's ``a`` and ``g = 9.81`` m/s^2;
 - Koshizuka & Oka profiles are in cm: ``x, z = 0.01 x_cm, 0.01 z_cm``;
 - Akyildiz & Unal pressures are in kPa: ``p = 1000 p_kPa``;
-- Buchner's and Lobovsky et al.'s wall pressures are non-dimensional, ``t sqrt(g / H)``
-  and ``p / (rho g H)``: given the MARIN column's ``H = 0.6`` m (:data:`BUCHNER_H`) and
-  ``H = 0.3`` m (:data:`LOBOVSKY_H`), and water's ``rho``;
+- Buchner's, Lobovsky et al.'s and Kleefsman et al.'s pressures are non-dimensional,
+  ``t sqrt(g / H)`` and ``p / (rho g H)``: given the MARIN column's ``H = 0.6`` m
+  (:data:`BUCHNER_H`), ``H = 0.3`` m (:data:`LOBOVSKY_H`) and ``H = 0.55`` m
+  (:data:`KLEEFSMAN_H`), and water's ``rho``;
 - Abdolmaleki et al.'s Fluent records of Zhou et al.'s case (a published simulation,
   ``abdolmaleki-2004``) are non-dimensional too, ``t sqrt(g / H)``, ``h / H`` and
   ``p / (rho g H)`` with ``H = 0.6`` m (:data:`ZHOU_H`), on a clock that starts at the release;
@@ -239,6 +240,7 @@ def _phases_at(height: float, phases: tuple[tuple[str, float, float], ...]) -> t
 
 ZHOU_H = 0.6  # m: the MARIN column's height (Zhou et al. 1999; OpenMps's case)
 BUCHNER_H = ZHOU_H  # m: which Buchner's data leave free
+KLEEFSMAN_H = 0.55  # m: the column of SPHERIC Test 2, which the data's non-dimensional pressures use
 LOBOVSKY_H = 0.3  # m: the column of PySPH's case, whose probes at x = 1610 mm = 161 H / 30 fix it
 
 # The MARIN records' phases, on their clocks (H = 0.6 m): the incident flow up to the
@@ -256,6 +258,13 @@ def _lobovsky() -> dict[str, Series]:
     return _wall_pressures({name: (f"dambreak/pysph_lobovsky2014_pressure_{name}.csv", name.upper(),
                                    f"Lobovsky et al. 2014 {name.upper()}, wall at {height} (PySPH digitisation)")
                             for name, height in heights.items()}, LOBOVSKY_H)
+
+
+def _kleefsman() -> dict[str, Series]:
+    heights = {"p1": "0.021 m", "p3": "0.101 m"}
+    return _wall_pressures({name: (f"dambreak/pysph_kleefsman2005_spheric2_pressure_{name}.csv", name.upper(),
+                                   f"Kleefsman et al. 2005 {name.upper()}, box face at {height} (PySPH digitisation)")
+                            for name, height in heights.items()}, KLEEFSMAN_H)
 
 
 def _akyildiz_unal() -> dict[str, Series]:
@@ -320,6 +329,14 @@ REGISTRY: dict[str, _Entry] = {
         # the MARIN records' phases at the same t sqrt(g/H) (5.25 and 4.04): the bore thrown
         # back from the wall reaches these probes at T = 5.82-5.85 (1.02 s)
         phases=_phases_at(LOBOVSKY_H, (("incident flow", 0.0, 5.25), ("wall load after the impact", 4.04, 5.25)))),
+    "kleefsman-2005": _Entry(
+        "dambreak-kleefsman-2005", "3D dam break against a box (SPHERIC Test 2), H = 0.55 m, pressures on the box",
+        "K. M. T. Kleefsman, G. Fekken, A. E. P. Veldman, B. Iwanowski, B. Buchner (2005), J. Comput. Phys. 206, "
+        "363-393 (SPHERIC Validation Test 2)", "10.1016/j.jcp.2004.12.007", _kleefsman,
+        # the surge reaches the box at t sqrt(g/H) = 1.6 (0.38 s); the water thrown back by
+        # the downstream wall comes down over the box from about 5.5 (1.3 s), where P1's
+        # record dips
+        phases=_phases_at(KLEEFSMAN_H, (("incident flow", 0.0, 5.5), ("impact", 1.5, 3.0)))),
     "akyildiz-unal-2006": _Entry(
         "akyildiz-unal-2d", "Pitching tank, 75 % fill, 4 deg at 2 rad/s (its 2D section shipped)",
         "H. Akyildiz, N. E. Unal (2006), Ocean Eng. 33, 2135-2149", "10.1016/j.oceaneng.2005.11.001",

@@ -120,6 +120,9 @@ def liquid_section(tank, depth: float) -> Section:
     if not 0 < depth < H:
         raise CaseError("liquid.depth", depth, f"the still-water depth must lie in (0, tank.height = {H:g}) m "
                         "(a fill ratio strictly between 0 and 1)")
+    if getattr(tank, "obstacles", ()):
+        raise CaseError("tank.obstacles", len(tank.obstacles), "the potential-flow reference meshes tank sections "
+                        "with baffles and chamfers, not obstacles: remove them for the modes")
     h, tol = float(depth), 1e-9 * max(L, H)
     cuts = []
     for k, c in enumerate(tank.chamfers):

@@ -43,6 +43,24 @@ class Baffle:
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    """A solid box fixed in the tank (a structure on the floor, a column): ``x`` and
+    ``y`` its extents ``[low, high]`` in m along the length and the height (tank frame),
+    ``z`` across the width (3D only; default the whole width)."""
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    z: tuple[float, ...] | None = None
+
+    def bounds(self, tank: "Tank") -> tuple[tuple[float, float], ...]:
+        """``((x0, x1), (y0, y1))``, and ``(z0, z1)`` in 3D (the whole width by default)."""
+        out = (tuple(self.x), tuple(self.y))
+        if tank.dimension == 3:
+            out += (tuple(self.z) if self.z is not None else (0.0, tank.width),)
+        return out
+
+
+@dataclass(frozen=True)
 class Chamfer:
     """A 45-degree-or-other corner cut of a prismatic section (used by the
     potential-flow reference): ``horizontal`` and ``vertical`` legs in m."""
@@ -60,6 +78,7 @@ class Tank:
     dimension: int = 2
     baffles: tuple[Baffle, ...] = ()
     chamfers: tuple[Chamfer, ...] = ()
+    obstacles: tuple[Obstacle, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -291,6 +310,9 @@ def first_natural_period(tank: Tank, depth: float, gravity: float, across: bool 
     :mod:`reference.modes` when it is available.
     """
     length = tank.width if across else tank.length
+    if tank.obstacles:
+        raise CaseError("tank.obstacles", len(tank.obstacles), "no natural period is computed for a tank with "
+                        "obstacles (a box in the liquid changes the mode): give motion.period in s")
     if (tank.baffles or tank.chamfers) and not across:
         try:
             from reference.modes import first_period  # noqa: PLC0415  (optional module)
@@ -466,8 +488,9 @@ def _build_tank(data: dict) -> Tank:
     data = dict(data)
     baffles = tuple(_build(Baffle, b, f"tank.baffles[{k}]") for k, b in enumerate(data.pop("baffles", [])))
     chamfers = tuple(_build(Chamfer, c, f"tank.chamfers[{k}]") for k, c in enumerate(data.pop("chamfers", [])))
+    obstacles = tuple(_build(Obstacle, o, f"tank.obstacles[{k}]") for k, o in enumerate(data.pop("obstacles", [])))
     tank = _build(Tank, data, "tank")
-    return dataclasses.replace(tank, baffles=baffles, chamfers=chamfers)
+    return dataclasses.replace(tank, baffles=baffles, chamfers=chamfers, obstacles=obstacles)
 
 
 def _build_motion(data: dict, tank: Tank, liquid: Liquid, base_dir: Path | None) -> Motion:
@@ -564,6 +587,8 @@ def validate(case: Case) -> None:
         raise CaseError("motion.kind", case.motion.kind, "sway and pitch act across the width: use tank.dimension = 3")
     for k, b in enumerate(tank.baffles):
         _validate_baffle(f"tank.baffles[{k}]", b, tank)
+    for k, o in enumerate(tank.obstacles):
+        _validate_obstacle(f"tank.obstacles[{k}]", o, tank)
     for k, c in enumerate(tank.chamfers):
         if c.corner not in CHAMFER_CORNERS:
             raise CaseError(f"tank.chamfers[{k}].corner", c.corner, f"allowed: {', '.join(CHAMFER_CORNERS)}")
@@ -581,6 +606,8 @@ def validate(case: Case) -> None:
             raise CaseError("run.duration", case.run.duration, f"the motion table ({case.motion.file}) covers "
                             f"{t[0]:g} to {t[-1]:g} s: the run must lie inside it (from 0 s)")
     _validate_mps(case)
+    for k, o in enumerate(tank.obstacles):
+        _validate_obstacle_resolution(f"tank.obstacles[{k}]", o, case)
     names = [p.name for p in case.probes] + [g.name for g in case.gauges]
     if len(set(names)) != len(names):
         raise CaseError("probes/gauges.name", names, "names must be unique")
@@ -605,6 +632,35 @@ def _validate_baffle(prefix: str, b: Baffle, tank: Tank) -> None:
             raise CaseError(f"{prefix}.position", b.position, f"y of a horizontal baffle must lie in (0, {tank.height}) m")
         if b.start < 0 or b.start + b.size > tank.length + 1e-12:
             raise CaseError(f"{prefix}.start", b.start, f"the plate [start, start + size] must lie in [0, {tank.length}] m")
+
+
+def _validate_obstacle(prefix: str, o: Obstacle, tank: Tank) -> None:
+    if tank.dimension == 2 and o.z is not None:
+        raise CaseError(f"{prefix}.z", list(o.z), "a 2D tank has no width to place an obstacle in: remove z")
+    for axis, value in (("x", o.x), ("y", o.y), ("z", o.z)):
+        if value is not None and len(value) != 2:
+            raise CaseError(f"{prefix}.{axis}", list(value), "expected [low, high] in m")
+    sizes = {"x": tank.length, "y": tank.height, "z": tank.width}
+    bounds = o.bounds(tank)
+    for axis, (low, high) in zip("xyz", bounds):
+        if not 0 <= low < high <= sizes[axis]:
+            raise CaseError(f"{prefix}.{axis}", [low, high], f"must be [low, high] with 0 <= low < high <= "
+                            f"{sizes[axis]} m (inside the tank)")
+    if all(low <= 0 and high >= sizes[axis] for axis, (low, high) in zip("xyz", bounds)):
+        raise CaseError(prefix, dataclasses.asdict(o), "the obstacle fills the tank")
+
+
+def _validate_obstacle_resolution(prefix: str, o: Obstacle, case: Case) -> None:
+    """An obstacle with liquid on both sides along an axis must be at least the
+    Laplacian radius thick there, so that no particle interaction reaches through it
+    (baffles are thickened to six lattice layers for the same reason)."""
+    sizes = {"x": case.tank.length, "y": case.tank.height, "z": case.tank.width}
+    need = case.mps.re_laplacian * case.mps.spacing
+    for axis, (low, high) in zip("xyz", o.bounds(case.tank)):
+        if low > 0 and high < sizes[axis] and high - low < need:
+            raise CaseError(f"{prefix}.{axis}", [low, high], f"{high - low:.4g} m thick: at mps.spacing = "
+                            f"{case.mps.spacing:g} m an obstacle must be at least mps.re_laplacian spacings "
+                            f"({need:.4g} m) thick between liquid on both sides; use a finer spacing")
 
 
 def _validate_run(run: RunConfig) -> None:
@@ -679,7 +735,7 @@ def _validate_probe(prefix: str, p: Probe, case: Case) -> None:
     tol = max(1e-6, 1e-3 * case.tank.length)
     if d > tol:
         raise CaseError(prefix, {"name": p.name, "x": p.x, "y": p.y},
-                        f"a probe must lie on a wall or baffle face (it is {d:.4g} m from the nearest, tolerance {tol:.2g} m)")
+                        f"a probe must lie on a wall, baffle or obstacle face (it is {d:.4g} m from the nearest, tolerance {tol:.2g} m)")
 
 
 def _validate_gauge(prefix: str, g: Gauge, case: Case) -> None:

@@ -2,7 +2,7 @@
 
 Baffles are thin plates; :func:`baffle_rectangle` gives the plate as an
 axis-aligned rectangle ``(x0, x1, y0, y1)`` of its nominal thickness (zero for an
-ideal thin plate).
+ideal thin plate).  Obstacles are solid boxes (:meth:`slosh.case.Obstacle.bounds`).
 """
 from __future__ import annotations
 
@@ -45,6 +45,16 @@ def distance_to_walls(tank: Tank, point) -> float:
         d = min(d, z, tank.width - z) if 0 <= z <= tank.width else max(d, -z, z - tank.width)
     for b in tank.baffles:
         d = min(d, _distance_to_rectangle(x, y, baffle_rectangle(b, tank)))
+    for o in tank.obstacles:
+        bounds = o.bounds(tank)
+        coords = [float(c) for c in point[:len(bounds)]]
+        if len(coords) < len(bounds):      # a 2D point in a 3D tank: at mid-width
+            coords.append(tank.width / 2)
+        pairs = list(zip(coords, bounds))
+        if all(lo <= c <= hi for c, (lo, hi) in pairs):     # inside the box: to its nearest face
+            d = min(d, min(min(c - lo, hi - c) for c, (lo, hi) in pairs))
+        else:
+            d = min(d, float(np.sqrt(sum(max(lo - c, 0.0, c - hi) ** 2 for c, (lo, hi) in pairs))))
     return d
 
 

@@ -126,3 +126,36 @@ def test_correction_displacement_limit_outside_its_range_is_refused():
     refused(["mps.max_correction_displacement=-1"], r"mps\.max_correction_displacement = -1",
             r"0 \(off\) or a positive number of spacings up to 10")
     refused(["mps.max_correction_displacement=20"], r"mps\.max_correction_displacement = 20", r"up to 10")
+
+
+# --------------------------------------------------------------------------- obstacles
+def test_obstacle_outside_the_tank_or_inverted():
+    refused(["tank.obstacles=[{x=[0.5, 1.2], y=[0.0, 0.1]}]"], r"tank\.obstacles\[0\]\.x = \[0\.5, 1\.2\]",
+            r"0 <= low < high <= 0\.9 m")
+    refused(["tank.obstacles=[{x=[0.5, 0.4], y=[0.0, 0.1]}]"], r"tank\.obstacles\[0\]\.x", r"low < high")
+    refused(["tank.obstacles=[{x=[0.5], y=[0.0, 0.1]}]"], r"tank\.obstacles\[0\]\.x = \[0\.5\]", r"\[low, high\]")
+
+
+def test_obstacle_across_the_width_of_a_2d_tank():
+    refused(["tank.obstacles=[{x=[0.4, 0.5], y=[0.0, 0.1], z=[0.0, 0.1]}]"], r"tank\.obstacles\[0\]\.z",
+            r"2D tank has no width")
+
+
+def test_obstacle_too_thin_for_the_spacing():
+    # 0.02 m between liquid on both sides, at 5 mm and a 4.01-spacing Laplacian radius
+    refused(["tank.obstacles=[{x=[0.40, 0.42], y=[0.0, 0.1]}]"], r"tank\.obstacles\[0\]\.x = \[0\.4, 0\.42\]",
+            r"at least mps\.re_laplacian spacings \(0\.02005 m\)")
+    load_case("spheric10-roof", ["tank.obstacles=[{x=[0.40, 0.421], y=[0.0, 0.1]}]"])   # thick enough
+
+
+def test_probe_on_an_obstacle_face_is_accepted_and_inside_it_refused():
+    box = "tank.obstacles=[{x=[0.40, 0.45], y=[0.0, 0.1]}]"
+    case = load_case("spheric10-roof", [box, "probes=[{name='face', x=0.40, y=0.05}]"])
+    assert case.probes[0].name == "face"
+    refused([box, "probes=[{name='in', x=0.425, y=0.04}]"], r"probes\[0\]", r"wall, baffle or obstacle face",
+            r"0\.025 m from the nearest")
+
+
+def test_natural_period_of_a_tank_with_obstacles_is_refused():
+    refused(["tank.obstacles=[{x=[0.40, 0.45], y=[0.0, 0.1]}]"], r"tank\.obstacles", r"give motion\.period",
+            case="spheric10-roof-water")

@@ -15,6 +15,8 @@ def coarse(case_name):
     spacing = smallest / 8.5          # just finer than the coarsest allowed (8 particles over the depth)
     if case.dimension == 3:
         spacing = max(spacing, 0.015)
+    for o in case.tank.obstacles:       # thick enough for the Laplacian's radius (slosh.case)
+        spacing = min(spacing, min(high - low for low, high in o.bounds(case.tank)) / (case.mps.re_laplacian + 0.01))
     return load_case(case_name, [f"mps.spacing={spacing}", "run.frame_interval=0"])
 
 

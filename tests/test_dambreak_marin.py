@@ -1,9 +1,11 @@
-"""The MARIN dam break against its experiments: Zhou et al. (1999), heights and a wall
+"""The MARIN dam breaks against their experiments: Zhou et al. (1999), heights and a wall
 pressure, by MPS and by interFoam (``cases/dambreak-zhou-1999.toml``), and Buchner
 (2002), the wall pressure at 0.2 H, by MPS (``cases/dambreak-buchner-2002.toml``); and
 the same column and tank length at half the scale, Lobovsky et al. (2014), three wall
-pressures, by MPS (``cases/dambreak-lobovsky-2014.toml``); data in
-``reference/data/dambreak/``.
+pressures, by MPS (``cases/dambreak-lobovsky-2014.toml``); Fluent's published VOF of
+Zhou et al.'s case (Abdolmaleki et al. 2004) against both; and the 3D dam break against
+a box of SPHERIC Test 2 (Kleefsman et al. 2005, ``cases/dambreak-kleefsman-2005.toml``),
+by MPS in 3D; data in ``reference/data/dambreak/``.
 
 Zhou et al.'s clock does not start at the release (its records begin at about 3.3 s
 and the source gives no release time), so each method is put on that clock by one
@@ -272,3 +274,51 @@ def test_mps_pressure_low_on_the_wall_follows_lobovskys(lobovsky_scores):
 def test_mps_pressure_higher_on_the_wall_follows_lobovskys(lobovsky_scores):
     # 20 %: as for P2 (test_mps_wall_pressure_follows_the_experiment_in_the_incident_flow)
     assert_mean_within(lobovsky_scores, "incident flow", "P4", 0.2)
+
+
+# --------------------------------------------------------------------------- Kleefsman et al. (2005)
+KLEEFSMAN_SPACING = 0.0399       # the coarsest that keeps the 0.16 m box 4.01 spacings thick (slosh.case)
+KLEEFSMAN_DURATION = 0.72        # the impact phase, t sqrt(g/H) < 3.0 (0.71 s)
+
+
+@pytest.fixture(scope="module")
+def kleefsman_scores(tmp_path_factory):
+    """SPHERIC Test 2 in 3D: the MARIN column (H = 0.55 m, the tank's whole width)
+    against a box on the floor, stabilised MPS at 40 mm (43,000 particles) through the
+    impact on the box; the experiment's clock starts at the release (PySPH overlays
+    its simulation on it), so no release is fitted."""
+    run = mps_run_of(tmp_path_factory, "dambreak-kleefsman-2005", KLEEFSMAN_SPACING, KLEEFSMAN_DURATION)
+    return records(run, "kleefsman-2005", release="known")
+
+
+def test_mps_impact_reaches_the_box_with_kleefsmans(kleefsman_scores):
+    """On a clock that starts at the release, the surge's impact reaches both probes on
+    the box's upstream face when the experiment's does: no release time is fitted.
+    Measured 2026-12-25 (a quarter of the experiment's peak): P1 +31 ms, P3 +17 ms at 40
+    mm; +29 / +27 ms at 35 mm, interFoam (35 mm cells) +18 / +46 ms.  45 ms: the surge
+    covers the box's length (0.16 m, four spacings) in it at 3.5 m/s, where reading the
+    experiment's clock as t sqrt(2g/H), as the PySPH docstring has it (shared/data), would
+    put its impact 120 ms earlier."""
+    impact = kleefsman_scores["phases"]["impact"]
+    for probe in ("P1", "P3"):
+        shift = impact[probe]["rise_time_shift_s"]
+        assert abs(shift) < 0.045, f"{probe}: rise {1e3 * shift:+.1f} ms after the experiment's"
+
+
+def test_mps_pressure_low_on_the_box_follows_kleefsmans(kleefsman_scores):
+    """Over the impact phase (0.36-0.71 s) the mean pressure at P1, 21 mm above the
+    floor, is within 25 % of the experiment's.  Measured 2026-12-25: -17.0 % (40 mm),
+    -15.0 % (35 mm), interFoam (35 mm cells) -8.1 %.  25 %: P1 lies inside the first
+    spacing above the floor and the probe's kernel mean spans 84 mm of the 161 mm face,
+    while P3 misses by 45-51 % (the next test)."""
+    assert_mean_within(kleefsman_scores, "impact", "P1", 0.25)
+
+
+@pytest.mark.xfail(strict=True, reason="measured 2026-12-25: over the impact phase the mean pressure at P3 (0.101 m "
+                   "up the 0.161 m box) is 49.9 % (40 mm) and 45.3 % (35 mm) below Kleefsman et al.'s by MPS and "
+                   "51.0 % by interFoam (35 mm cells): the experiment's rises to 6.6 kPa and holds 3.7-5 kPa, the "
+                   "simulations' reach 3-3.5 kPa; over the whole incident flow (to 1.3 s) -32 to -34 %.  The same "
+                   "deficit as the MARIN P2 and Lobovsky et al.'s 8H/30 in 2D")
+def test_mps_pressure_higher_on_the_box_follows_kleefsmans(kleefsman_scores):
+    # 20 %: as for P2 (test_mps_wall_pressure_follows_the_experiment_in_the_incident_flow)
+    assert_mean_within(kleefsman_scores, "impact", "P3", 0.2)

@@ -96,7 +96,7 @@ def test_case_references_resolve_to_their_data():
             assert targets <= {p.name for p in case.probes} | {g.name for g in case.gauges}
             referenced[name] = exp.id
     assert set(referenced.values()) == {"spheric10-lateral-water", "martin-moyce-1952-a2.25in", "koshizuka-oka-1996",
-                                        "zhou-1999", "buchner-2002", "lobovsky-2014",
+                                        "zhou-1999", "buchner-2002", "lobovsky-2014", "kleefsman-2005",
                                         "akyildiz-unal-2006"}
     # the data sets no case names as its reference (a published simulation) still fit their case
     for exp_id in set(experiments.list_experiments()) - set(referenced.values()):
@@ -115,7 +115,7 @@ def test_copies_are_byte_identical_to_shared_data():
     # names its own source
     not_shared = {"spheric10_lateral_water_roll_motion.csv"}
     files = [p for p in experiments.DATA_DIR.rglob("*") if p.suffix in (".csv", ".tsv") and p.name not in not_shared]
-    assert len(files) == 30
+    assert len(files) == 32
     for path in files:
         relative = path.relative_to(experiments.DATA_DIR).as_posix()
         source = mapping.get(relative, relative.replace("koshizuka_oka1996_shape/",

@@ -315,7 +315,7 @@ def test_particles_behind_a_wall_face_are_mirrored_back():
         data["mps"]["wall_reflection"] = reflect
         s = MpsSolver(case_from_dict(data))
         l0, e = s.l0, s.cfg.collision_restitution
-        (x0, x1), (y0, y1) = s.baffle_boxes[0]
+        (x0, y0), (x1, y1) = s.solid_boxes[0]
         k_wall, k_baffle, k_free = 0, 1, s.n_fluid // 2
         tank = s.fluid_tank_frame()
         tank[k_wall] = [-0.3 * l0, 0.05]
@@ -334,6 +334,32 @@ def test_particles_behind_a_wall_face_are_mirrored_back():
         np.testing.assert_allclose(s.velocity[k_wall], [e * 1.0, 0.5], atol=1e-12)
         np.testing.assert_allclose(s.velocity[k_baffle], [-e * 2.0, 0.0], atol=1e-12)
         np.testing.assert_array_equal(s.position[k_free], before)
+
+
+def test_particle_inside_a_3d_obstacle_is_mirrored_across_its_nearest_face():
+    """An obstacle box in 3D (tank.obstacles): a fluid particle put inside it, nearest
+    its face across the width (z), is mirrored across that face, its velocity into the
+    box reversed and scaled by the restitution; the box's floor face (on the tank's own
+    bottom) is never the one chosen."""
+    from slosh.case import case_from_dict  # noqa: PLC0415
+    data = {"tank": {"length": 0.4, "height": 0.2, "width": 0.2, "dimension": 3,
+                     "obstacles": [{"x": [0.2, 0.28], "y": [0.0, 0.08], "z": [0.06, 0.14]}]},
+            "liquid": {"depth": 0.1}, "motion": {"kind": "none"}, "run": {"duration": 0.01},
+            "mps": {"spacing": 0.01}}
+    s = MpsSolver(case_from_dict(data))
+    low, high = s.solid_boxes[0]
+    np.testing.assert_allclose([low, high], [[0.2, 0.0, 0.06], [0.28, 0.08, 0.14]], atol=1e-12)
+    # no fluid particle starts inside the box
+    assert not s._in_box(s.fluid_tank_frame(), low, high).any()
+    l0, e = s.l0, s.cfg.collision_restitution
+    tank = s.fluid_tank_frame()
+    k = 0
+    tank[k] = [0.24, 0.01, low[2] + 0.2 * l0]     # 0.01 m above the floor, 0.002 m from the z = 0.06 face
+    s.position[:s.n_fluid] = s.motion.to_inertial(tank, s.t)
+    s.velocity[k] = [0.0, 0.0, 1.5]
+    assert s._reflect_off_walls(s.t) == 1
+    np.testing.assert_allclose(s.fluid_tank_frame()[k], [0.24, 0.01, low[2] - 0.2 * l0], atol=1e-12)
+    np.testing.assert_allclose(s.velocity[k], [0.0, 0.0, -e * 1.5], atol=1e-12)
 
 
 @pytest.mark.parametrize("drop", [0.0, 0.25])

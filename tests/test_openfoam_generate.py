@@ -122,6 +122,14 @@ def test_probes_sample_the_fluid_cell_next_to_their_wall(name):
         # ... and its centre is half a cell from the nearest wall, inside the tank
         gaps = {0: min(point[0], case.tank.length - point[0]) / mesh.x.size(point[0]),
                 1: min(point[1], case.tank.height - point[1]) / mesh.y.size(point[1])}
+        # or from the obstacle face it sits against, outside the box
+        for low, high in mesh.obstacles:
+            assert not mesh.in_solid(*point)
+            for axis, size in enumerate((mesh.x.size, mesh.y.size, mesh.z.size)):
+                others = [k for k in range(3) if k != axis]
+                if all(low[k] <= point[k] <= high[k] for k in others):
+                    gaps[(axis, "box")] = min(abs(point[axis] - low[axis]), abs(point[axis] - high[axis])) \
+                        / size(point[axis])
         assert min(gaps.values()) == pytest.approx(0.5, rel=1e-9)
 
 
@@ -139,6 +147,24 @@ def test_baffle_probes_sample_the_fluid_side():
     points = dict(zip(plan.probe_names, plan.probe_points))
     assert points["plate_left"][0] < 0.3 and 0.3 - points["plate_left"][0] == pytest.approx(mesh.x.size(0.29) / 2)
     assert points["roof_plate"][0] > 0.615 and not mesh.in_solid(*points["roof_plate"][:2])
+
+
+def test_obstacle_blocks_are_left_out_and_its_probes_sample_the_fluid_side():
+    """A 3D box on the floor (tank.obstacles): the mesh is cut at its faces, the blocks
+    inside it are not meshed (its faces become walls), and a probe on its upstream face
+    samples the fluid cell in front of it."""
+    case = load_case("dambreak-kleefsman-2005", ["vof.cell_size=0.04"])
+    mesh = plan_mesh(case)
+    (low, high), = mesh.obstacles
+    assert low == (2.42, 0.0, 0.3) and high == (2.58, 0.161, 0.7)
+    for axis, (a, b) in zip((mesh.x, mesh.y, mesh.z), zip(low, high)):
+        assert any(abs(v - a) < 1e-12 for v in axis.breaks) and any(abs(v - b) < 1e-12 for v in axis.breaks)
+    # the box's cells are the ones missing: 0.16 / 0.04 by 0.161 / 0.04 (4) by 0.4 / 0.04
+    assert mesh.x.n_cells * mesh.y.n_cells * mesh.z.n_cells - mesh.n_cells == 4 * 4 * 10
+    assert mesh.in_solid(2.5, 0.08, 0.5) and not mesh.in_solid(2.5, 0.08, 0.2) and not mesh.in_solid(2.5, 0.2, 0.5)
+    points = dict(zip(*(lambda plan: (plan.probe_names, plan.probe_points))(plan_sampling(case, mesh))))
+    p1 = points["P1"]
+    assert p1[0] < 2.42 and 2.42 - p1[0] == pytest.approx(mesh.x.size(2.41) / 2) and 0.3 < p1[2] < 0.7
 
 
 # ------------------------------------------------------------------ motion choice

@@ -1,10 +1,11 @@
 """The tank mesh: a structured multi-block ``blockMesh`` in the tank frame.
 
-Each axis is cut at *breakpoints*: the tank walls, every baffle face and end,
+Each axis is cut at *breakpoints*: the tank walls, every baffle and obstacle face and end,
 and (when that leaves no sliver of a cell) the still-water level and the
 dam-break column's edges, so that the initial fill and every baffle lie exactly
 on cell faces.  The blocks of this lattice become ``blockMesh`` blocks; the
-blocks inside a thick baffle are simply left out, so its faces become walls.
+blocks inside a thick baffle or an obstacle (a box) are simply left out, so its faces
+become walls.
 A baffle thinner than a cell becomes a zero-thickness wall made by ``topoSet``
 (the faces on the plate) and ``createBaffles`` (which splits them into two wall
 patches), so every baffle kind of the case format is meshed without cutting
@@ -141,13 +142,21 @@ class TankMesh:
     dimension: int
     baffles: Baffles
     blocks: list[tuple[int, int, int]]
+    # the obstacles' boxes (left out of the mesh), ((x0, y0, z0), (x1, y1, z1)); in 2D z
+    # spans the mesh's one cell
+    obstacles: list[tuple[tuple[float, float, float], tuple[float, float, float]]] = field(default_factory=list)
 
     @property
     def n_cells(self) -> int:
         return sum(self.x.counts[i] * self.y.counts[j] * self.z.counts[k] for i, j, k in self.blocks)
 
-    def in_solid(self, x: float, y: float) -> bool:
-        return any(x0 < x < x1 and y0 < y < y1 for x0, x1, y0, y1 in self.baffles.solid)
+    def in_solid(self, x: float, y: float, z: float | None = None) -> bool:
+        """Whether the point lies inside a thick baffle or an obstacle (``z`` None: at
+        any ``z`` the obstacles cover, as for a 2D section)."""
+        if any(x0 < x < x1 and y0 < y < y1 for x0, x1, y0, y1 in self.baffles.solid):
+            return True
+        return any(lo[0] < x < hi[0] and lo[1] < y < hi[1] and (z is None or lo[2] < z < hi[2])
+                   for lo, hi in self.obstacles)
 
     def cell_centre(self, point) -> tuple[float, float, float]:
         """Centre of the mesh cell containing ``point`` (tank frame, 3 coordinates)."""
@@ -181,6 +190,14 @@ def plan_mesh(case) -> TankMesh:
             thin.append(("y", b.position, x0, x1))
             hy.append(b.position)
             hx += [x0, x1]
+    hz, boxes = [], []
+    for o in tank.obstacles:
+        bounds = o.bounds(tank)
+        hx += list(bounds[0])
+        hy += list(bounds[1])
+        if case.dimension == 3:
+            hz += list(bounds[2])
+        boxes.append(bounds)
     soft_x, soft_y = [], [case.depth]
     if case.liquid.column is not None:
         soft_x.append(case.liquid.column.width)
@@ -189,15 +206,15 @@ def plan_mesh(case) -> TankMesh:
     if case.dimension == 2:
         z = Axis([0.0, vof.empty_thickness], [1], [1.0])
     else:
-        z = build_axis(tank.width, [], [], cell, vof.grading)
-    baffles = Baffles(solid, thin)
-    blocks = []
+        z = build_axis(tank.width, hz, [], cell, vof.grading)
+    z_span = (z.breaks[0], z.breaks[-1])
+    obstacles = [tuple(zip(*(b if len(b) == 3 else b + (z_span,)))) for b in boxes]
+    mesh = TankMesh(x, y, z, case.dimension, Baffles(solid, thin), [], obstacles)
     for i, j, k in product(range(len(x.counts)), range(len(y.counts)), range(len(z.counts))):
-        xc = 0.5 * (x.breaks[i] + x.breaks[i + 1])
-        yc = 0.5 * (y.breaks[j] + y.breaks[j + 1])
-        if not any(x0 < xc < x1 and y0 < yc < y1 for x0, x1, y0, y1 in solid):
-            blocks.append((i, j, k))
-    return TankMesh(x, y, z, case.dimension, baffles, blocks)
+        centre = [0.5 * (axis.breaks[n] + axis.breaks[n + 1]) for axis, n in ((x, i), (y, j), (z, k))]
+        if not mesh.in_solid(*centre):
+            mesh.blocks.append((i, j, k))
+    return mesh
 
 
 def block_mesh_dict(mesh: TankMesh) -> dict:

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,14 +61,25 @@ def _snap(axis, c: float, tie_up: bool) -> float:
 
 
 def _faces(case, mesh):
-    """``(axis, plane, lo, hi, side)``: every wall and baffle face, ``side`` = +1 when
-    the fluid lies on the positive side of the plane (for thin plates: both)."""
+    """``(axis, plane, low, high, side)``: every wall, baffle and obstacle face, ``low``
+    and ``high`` its extent along the three axes (the plane's own axis included, where
+    it is ignored), ``side`` = +1 when the fluid lies on the positive side of the plane
+    (for thin plates: both, 0)."""
     L, H = case.tank.length, case.tank.height
-    faces = [(0, 0.0, 0.0, H, 1), (0, L, 0.0, H, -1), (1, 0.0, 0.0, L, 1), (1, H, 0.0, L, -1)]
+    inf = math.inf
+    faces = [(0, 0.0, (0, 0, -inf), (0, H, inf), 1), (0, L, (0, 0, -inf), (0, H, inf), -1),
+             (1, 0.0, (0, 0, -inf), (L, 0, inf), 1), (1, H, (0, 0, -inf), (L, 0, inf), -1)]
     for x0, x1, y0, y1 in mesh.baffles.solid:
-        faces += [(0, x0, y0, y1, -1), (0, x1, y0, y1, 1), (1, y0, x0, x1, -1), (1, y1, x0, x1, 1)]
+        low, high = (x0, y0, -inf), (x1, y1, inf)
+        faces += [(0, x0, low, high, -1), (0, x1, low, high, 1), (1, y0, low, high, -1), (1, y1, low, high, 1)]
     for normal, plane, a, b in mesh.baffles.thin:
-        faces.append((0 if normal == "x" else 1, plane, a, b, 0))
+        if normal == "x":
+            faces.append((0, plane, (plane, a, -inf), (plane, b, inf), 0))
+        else:
+            faces.append((1, plane, (a, plane, -inf), (b, plane, inf), 0))
+    for low, high in mesh.obstacles:
+        for axis in range(3 if case.dimension == 3 else 2):
+            faces += [(axis, low[axis], low, high, -1), (axis, high[axis], low, high, 1)]
     return faces
 
 
@@ -79,10 +91,11 @@ def probe_cell(case, mesh, point) -> tuple[float, float, float]:
         zw = [(0.0, 1), (case.tank.width, -1)]
     else:
         z, zw = 0.5 * (mesh.z.breaks[0] + mesh.z.breaks[-1]), []
+    coords = [x, y, z]
     best = None
-    for axis, plane, lo, hi, side in _faces(case, mesh):
-        u, v = (x, y) if axis == 0 else (y, x)
-        d = np.hypot(u - plane, max(lo - v, 0.0, v - hi))
+    for axis, plane, low, high, side in _faces(case, mesh):
+        off = [max(low[k] - coords[k], 0.0, coords[k] - high[k]) for k in range(3) if k != axis]
+        d = math.sqrt((coords[axis] - plane) ** 2 + sum(o * o for o in off))
         if best is None or d < best[0]:
             best = (d, axis, plane, side)
     for plane, side in zw:
@@ -90,7 +103,6 @@ def probe_cell(case, mesh, point) -> tuple[float, float, float]:
         if d < best[0]:
             best = (d, 2, plane, side)
     _, axis, plane, side = best
-    coords = [x, y, z]
     if side == 0:                 # zero-thickness plate: the side the point is on, else left / upper
         side = np.sign(coords[axis] - plane) or (-1 if axis == 0 else 1)
     eps = 1e-6 * max(case.tank.length, case.tank.height)
@@ -101,8 +113,8 @@ def probe_cell(case, mesh, point) -> tuple[float, float, float]:
     for k in range(3):
         tie_up = side > 0 if k == axis else coords[k] < centre[k]
         out.append(_snap(axes[k], coords[k], tie_up))
-    if mesh.in_solid(out[0], out[1]):
-        raise ValueError(f"probe at {point} maps into a solid baffle")
+    if mesh.in_solid(*out):
+        raise ValueError(f"probe at {point} maps into a solid baffle or obstacle")
     return tuple(out)
 
 
@@ -113,7 +125,7 @@ def plan_sampling(case, mesh) -> SamplePlan:
     xs = mesh.x.centres()
     gas = [(float(xs[0]), top, _snap(mesh.z, zc, True)), (_snap(mesh.x, case.tank.length / 2, True), top,
            _snap(mesh.z, zc, True)), (float(xs[-1]), top, _snap(mesh.z, zc, True))]
-    gas = [g for g in gas if not mesh.in_solid(g[0], g[1])] or [gas[1]]
+    gas = [g for g in gas if not mesh.in_solid(*g)] or [gas[1]]
     names, cols, weights = [], [], []
     for g in case.gauges:
         gx = _snap(mesh.x, g.x, g.x < case.tank.length / 2)
@@ -123,7 +135,7 @@ def plan_sampling(case, mesh) -> SamplePlan:
         else:
             gz = zc
         ys, dys = mesh.y.centres(), mesh.y.sizes()
-        keep = [k for k in range(len(ys)) if not mesh.in_solid(gx, ys[k])]
+        keep = [k for k in range(len(ys)) if not mesh.in_solid(gx, ys[k], gz)]
         names.append(g.name)
         cols.append([(gx, float(ys[k]), gz) for k in keep])
         weights.append(np.array([dys[k] for k in keep]))

@@ -49,6 +49,7 @@ class Layout:
                               "max": float(max(a.sizes().max() for a in self._axes()))},
                 "empty_thickness": self.case.vof.empty_thickness if self.case.dimension == 2 else None,
                 "baffles": {"solid": len(self.mesh.baffles.solid), "zero_thickness": len(self.mesh.baffles.thin)},
+                "obstacles": len(self.mesh.obstacles),
                 "pressure_reference_point": self.p_ref_point, "sampling": self.plan.describe(),
                 "free_surface_frames": ("openfoam/postProcessing/freeSurface/<t>/alpha05.vtp"
                                         if self.case.vof.write_surface and self.case.run.frame_interval > 0 else None)}
