@@ -153,14 +153,14 @@ def records_table(scores: dict) -> Table | None:
                   ["method", "release (ms)", "fitted release (ms)", "phase", "record", "points", "RMS difference",
                    "relative RMS", "mean", "reference mean", "mean error", "peak", "reference peak", "peak error",
                    "peak time shift (s)", "rise time shift (s)"],
-                  note=("The experiment's clock does not start at the release: one release time, fitted over the "
+                  note=("The reference data's clock does not start at the release: one release time, fitted over the "
                         "first phase for all the records together (the RMS of their relative RMS misfits), puts each "
                         "run on that clock. " if fitted else
-                        "The experiment's clock starts at the release; the release time fitted as if it did not is "
+                        "The reference data's clock starts at the release; the release time fitted as if it did not is "
                         "shown as a check of that clock. ")
-                       + "Means are time averages over the span of the experiment's points; heights in m, pressures "
+                       + "Means are time averages over the span of the reference's points; heights in m, pressures "
                          "in Pa (simulated pressures smoothed as for the impact peaks); rise: the first time a record "
-                         "reaches a quarter of the experiment's peak, > 0 when the method's comes later.")
+                         "reaches a quarter of the reference's peak, > 0 when the method's comes later.")
     for label, m in scores["methods"].items():
         records = m.get("records") or {}
         delay, check = records.get("release_delay_s"), records.get("fitted_release_delay_s")

@@ -316,9 +316,10 @@ def test_mps_pressure_low_on_the_box_follows_kleefsmans(kleefsman_scores):
 
 @pytest.mark.xfail(strict=True, reason="measured 2026-12-25: over the impact phase the mean pressure at P3 (0.101 m "
                    "up the 0.161 m box) is 49.9 % (40 mm) and 45.3 % (35 mm) below Kleefsman et al.'s by MPS and "
-                   "51.0 % by interFoam (35 mm cells): the experiment's rises to 6.6 kPa and holds 3.7-5 kPa, the "
-                   "simulations' reach 3-3.5 kPa; over the whole incident flow (to 1.3 s) -32 to -34 %.  The same "
-                   "deficit as the MARIN P2 and Lobovsky et al.'s 8H/30 in 2D")
+                   "51.0, 30.4 and 46.7 % by interFoam (35, 25, 20 mm cells, no trend): the experiment's rises to "
+                   "6.6 kPa and holds 3.7-5 kPa, the simulations' mostly 3-3.5 kPa; over the whole incident flow "
+                   "(to 1.3 s, 35 mm) -32 to -34 %.  The same deficit as the MARIN P2 and Lobovsky et al.'s 8H/30 "
+                   "in 2D")
 def test_mps_pressure_higher_on_the_box_follows_kleefsmans(kleefsman_scores):
     # 20 %: as for P2 (test_mps_wall_pressure_follows_the_experiment_in_the_incident_flow)
     assert_mean_within(kleefsman_scores, "impact", "P3", 0.2)
