@@ -59,3 +59,32 @@ def test_initial_pressure_loads_only_the_walls_the_liquid_touches():
     # the far-wall probe's reading at t = 0, as the run writes it
     from mps.measure import Probes  # noqa: PLC0415
     assert Probes(solver)(0.0)[0] == 0.0
+
+
+def test_a_box_on_the_floor_carries_the_hydrostatic_load(tmp_path):
+    """A still tank with a box on its floor (tank.obstacles, 0.1 m long and 0.04 m high
+    under 0.1 m of water, 5 mm spacing, the consistent scheme, whose still tank stays at
+    rest): probes on the box's side and top read the tank floor's pressure less rho g
+    times their height above the floor, and the gauge over the box reads the water above
+    it.  Differences from the floor probe cancel what every probe shares (the surface
+    row's centres at P = 0, half a spacing below the surface: -rho g l0 / 2 = -24.5 Pa);
+    5 % of the 0.04 m head is 20 Pa, 0.4 rho g l0.  Measured 2026-12-25 over the last
+    0.5 s of 1 s: top -0.02 %, side -3.0 % (over the last 0.5 s of 2 s: -0.15 % and -3.1 %,
+    and stabilised -0.4 % and -3.0 %); over the box 0.05977 m of water (0.06 m), within the
+    0.3 l0 of test_hydrostatic_surface_stays_at_depth."""
+    from mps.runner import run_case  # noqa: PLC0415
+    from slosh.results import load_run  # noqa: PLC0415
+    case = load_case("hydrostatic", [
+        "tank.obstacles=[{x=[0.15, 0.25], y=[0.0, 0.04]}]", "mps.scheme=consistent", "run.duration=1.0",
+        "run.frame_interval=0", "gauges=[{name='over', x=0.2}]",
+        "probes=[{name='floor', x=0.075, y=0.0}, {name='side', x=0.15, y=0.02}, {name='top', x=0.2, y=0.04}]"])
+    run_case(case, tmp_path)
+    run = load_run(tmp_path)
+    late = run.probe_t >= run.probe_t[-1] - 0.5
+    mean = {name: run.probes[name][late].mean() for name in ("floor", "side", "top")}
+    rho_g = case.liquid.density * case.liquid.gravity
+    for name, height in (("side", 0.02), ("top", 0.04)):
+        drop = mean["floor"] - mean[name]
+        assert abs(drop / (rho_g * height) - 1) < 0.05, f"{name}: {drop:.1f} Pa below the floor, rho g y = {rho_g * height:.1f}"
+    over = run.gauges["over"][run.gauge_t >= run.gauge_t[-1] - 0.5].mean()
+    assert abs(over - 0.06) < 0.3 * case.mps.spacing, f"water over the box {over:.5f} m"

@@ -223,3 +223,20 @@ def test_baffled_mesh_passes_checkmesh(thin, thick, tmp_path):
     assert report["ok"], report
     n_thin = len(plan_mesh(case).baffles.thin)
     assert sum(1 for p in report["patches"] if p.startswith("baffle") and p.endswith("_master")) == n_thin
+
+
+@pytest.mark.openfoam
+@requires_openfoam
+def test_2d_obstacle_mesh_passes_checkmesh(tmp_path):
+    """A box on the floor of a 2D section: its cells are left out (5 by 10 at 10 mm), the
+    mesh passes checkMesh, and probes on its upstream face and on its top sample the
+    fluid cells in front of and above it."""
+    case = load_case("spheric10-roof", ["tank.obstacles=[{x=[0.40, 0.45], y=[0.0, 0.1]}]", "vof.cell_size=0.01",
+                                        "probes=[{name='face', x=0.40, y=0.05}, {name='top', x=0.425, y=0.1}]"])
+    mesh = plan_mesh(case)
+    assert mesh.x.n_cells * mesh.y.n_cells - mesh.n_cells == 5 * 10
+    face, top = plan_sampling(case, mesh).probe_points
+    assert face[0] == pytest.approx(0.395) and top[1] > 0.1 and 0.40 < top[0] < 0.45
+    report = check_mesh(case, tmp_path / "openfoam")
+    assert report["ok"], report
+    assert report["failed_checks"] == 0 and report["cells"] == report["planned_cells"] == mesh.n_cells
