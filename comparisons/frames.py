@@ -29,6 +29,7 @@ class Frame:
     point_data: dict
     cells: list  # [(cell type, connectivity array), ...]
     cell_data: dict
+    z: np.ndarray | None = None  # the dropped third coordinate, for slicing 3D data
 
     @property
     def is_particles(self) -> bool:
@@ -64,15 +65,21 @@ def read_frame(time: float, path: Path) -> Frame:
     import meshio  # noqa: PLC0415  (only needed with frames)
     mesh = meshio.read(path)
     cell_data = {k: np.concatenate([np.asarray(v).ravel() for v in vals]) for k, vals in mesh.cell_data.items()}
-    return Frame(time, np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()},
-                 [(c.type, np.asarray(c.data)) for c in mesh.cells], cell_data)
+    points = np.asarray(mesh.points)
+    return Frame(time, points[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()},
+                 [(c.type, np.asarray(c.data)) for c in mesh.cells], cell_data, _third(points))
+
+
+def _third(points: np.ndarray) -> np.ndarray | None:
+    return points[:, 2].copy() if points.ndim == 2 and points.shape[1] > 2 else None
 
 
 def _read_with_pyvista(time: float, path: Path) -> Frame:
     import pyvista  # noqa: PLC0415  (the render extra)
     mesh = pyvista.read(path)
-    return Frame(time, np.asarray(mesh.points)[:, :2], {k: np.asarray(mesh.point_data[k]) for k in mesh.point_data},
-                 [], {k: np.asarray(mesh.cell_data[k]) for k in mesh.cell_data})
+    points = np.asarray(mesh.points)
+    return Frame(time, points[:, :2], {k: np.asarray(mesh.point_data[k]) for k in mesh.point_data},
+                 [], {k: np.asarray(mesh.cell_data[k]) for k in mesh.cell_data}, _third(points))
 
 
 def frame_times(run_dir) -> np.ndarray:

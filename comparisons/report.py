@@ -258,9 +258,8 @@ def _snapshot_section(rep, case, runs, labels, scores, prefer_pyvista) -> None:
     rep.heading("Free-surface snapshots")
     with_frames = [(lab, r) for lab, r in zip(labels, runs) if r.method in ("mps", "vof")]
     mps = [r for _, r in with_frames if r.method == "mps"]
-    if not with_frames or case.dimension != 2:
-        rep.para("No MPS or VOF snapshots to show." if case.dimension == 2 else
-                 "Snapshots are drawn for 2D cases only.")
+    if not with_frames:
+        rep.para("No MPS or VOF snapshots to show.")
         return
     ref = next(iter(scores["reference"]["probes"].values()), {}).get("peaks", {})
     times = frame_times(mps[0].path) if mps else frame_times(with_frames[0][1].path)
@@ -269,9 +268,14 @@ def _snapshot_section(rep, case, runs, labels, scores, prefer_pyvista) -> None:
     if all(f is None for frames in columns.values() for f in frames):
         rep.para("The runs stored no frames (frames.pvd) or interfaces to show.")
         return
-    data, note = snapshot_figure(case, instants, columns, prefer_pyvista=prefer_pyvista)
+    # 3D: each run's slice at mid-width, 0.6 of its own spacing or cell size either side
+    slabs = {lab: 0.6 * (compare.resolution(r).get("spacing_m") or compare.resolution(r).get("cell_size_m")
+                         or case.mps.spacing) for lab, r in with_frames}
+    data, note = snapshot_figure(case, instants, columns, prefer_pyvista=prefer_pyvista, slabs=slabs)
+    where = (f" 3D: the slice at mid-width (z = {case.tank.width / 2:g} m), the points within 0.6 of each run's "
+             "spacing or cell size of it." if case.dimension == 3 else "")
     rep.figure("snapshots", data, "MPS particles (coloured by pressure) and the VOF alpha = 0.5 interface at the "
-               "same instants, inertial frame. " + note + ".")
+               "same instants, inertial frame." + where + " " + note + ".")
     rep.para(f"Renderer: {note}.", "note")
 
 

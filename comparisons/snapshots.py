@@ -60,16 +60,22 @@ def _outline_at(case, motion: TankMotion, t: float) -> np.ndarray:
     return np.vstack([moved, moved[:1]])
 
 
-def _split(frame: Frame | None):
-    """``(fluid points, fluid pressure or None, wall points)`` of a snapshot."""
+def _split(frame: Frame | None, slab: tuple[float, float] | None = None):
+    """``(fluid points, fluid pressure or None, wall points)`` of a snapshot; with
+    ``slab = (z, half)`` only the points within ``half`` of the plane ``z`` (a 3D run's
+    slice, its x-y section)."""
     if frame is None:
         return np.zeros((0, 2)), None, np.zeros((0, 2))
+    keep = np.ones(len(frame.points), dtype=bool)
+    if slab is not None and frame.z is not None:
+        keep = np.abs(frame.z - slab[0]) <= slab[1]
     if frame.is_particles:
         kind = np.asarray(frame.point_data["kind"]).ravel()
+        fluid = (kind == FLUID) & keep
         pressure = frame.point_data.get("pressure")
-        pressure = np.asarray(pressure).ravel()[kind == FLUID] if pressure is not None else None
-        return frame.points[kind == FLUID], pressure, frame.points[kind != FLUID]
-    return frame.points, None, np.zeros((0, 2))
+        pressure = np.asarray(pressure).ravel()[fluid] if pressure is not None else None
+        return frame.points[fluid], pressure, frame.points[(kind != FLUID) & keep]
+    return frame.points[keep], None, np.zeros((0, 2))
 
 
 def _pyvista_image(outline, fluid, pressure, walls, clim, interface_colour, width: int = 720) -> np.ndarray:
@@ -117,9 +123,11 @@ def _bounds(outline):
 
 
 def snapshot_figure(case, instants: list[float], columns: dict[str, list[Frame | None]],
-                    prefer_pyvista: bool = True) -> tuple[bytes, str]:
+                    prefer_pyvista: bool = True, slabs: dict[str, float] | None = None) -> tuple[bytes, str]:
     """A grid: one row per instant, one column per run (``columns``: label -> frames at
-    those instants).  Returns the PNG and a note naming the renderer."""
+    those instants).  Returns the PNG and a note naming the renderer.  In 3D each run is
+    drawn as its slice at mid-width, the points within ``slabs[label]`` (m; default
+    0.6 of the MPS spacing) of ``z = width / 2``."""
     import matplotlib.pyplot as plt  # noqa: PLC0415
     from matplotlib.cm import ScalarMappable  # noqa: PLC0415
     from matplotlib.colors import Normalize  # noqa: PLC0415
@@ -127,7 +135,13 @@ def snapshot_figure(case, instants: list[float], columns: dict[str, list[Frame |
     if not ok:
         note = f"{note}; drawn instead as a matplotlib scatter of the particles read with meshio"
     motion = TankMotion(case)
-    pressures = [_split(f)[1] for frames in columns.values() for f in frames]
+    mid = case.tank.width / 2
+
+    def slab(label):
+        if case.dimension != 3:
+            return None
+        return mid, (slabs or {}).get(label, 0.6 * case.mps.spacing)
+    pressures = [_split(f, slab(label))[1] for label, frames in columns.items() for f in frames]
     pressures = [p for p in pressures if p is not None and p.size]
     clim = (0.0, float(np.percentile(np.concatenate(pressures), 99.5))) if pressures else (0.0, 1.0)
     clim = clim if clim[1] > clim[0] else (0.0, 1.0)
@@ -137,7 +151,7 @@ def snapshot_figure(case, instants: list[float], columns: dict[str, list[Frame |
         outline = _outline_at(case, motion, t)
         for col, (label, frames) in enumerate(columns.items()):
             ax, frame = axes[row, col], frames[row]
-            fluid, pressure, walls = _split(frame)
+            fluid, pressure, walls = _split(frame, slab(label))
             colour = "tab:orange" if "vof" in label else "tab:blue"
             if ok and frame is not None:
                 try:

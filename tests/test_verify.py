@@ -225,6 +225,32 @@ def test_quick_settings_and_support_rules():
     assert not verify.support(load_case("hydrostatic"), "linear")[0]
     quick = verify.quick_overrides(load_case("thesis-roll-2d"))
     assert quick["mps.spacing"] == 0.01 and quick["run.duration"] == 5.77  # 3 periods of 1.92146 s, rounded up
+    # twice 30 mm would leave the 0.16 m box 2.7 spacings thick: capped at 0.16 / 4.01
+    quick = verify.quick_overrides(load_case("dambreak-kleefsman-2005"))
+    assert quick == {"mps.spacing": 0.0399, "vof.cell_size": 0.0399, "run.duration": 1.3}
+    load_case("dambreak-kleefsman-2005", [f"{k}={v}" for k, v in quick.items()])   # accepted
+
+
+def test_3d_snapshots_draw_the_mid_width_slice():
+    """A 3D run's snapshot is its x-y section at mid-width: only the points within the
+    slab around z = width / 2 are drawn (particles and a VOF interface alike)."""
+    from comparisons.frames import Frame  # noqa: PLC0415
+    from comparisons.snapshots import _split, snapshot_figure  # noqa: PLC0415
+    from slosh.case import load_case  # noqa: PLC0415
+    case = load_case("dambreak-kleefsman-2005")
+    z = np.array([0.5, 0.51, 0.6, 0.2, 0.5])
+    kind = np.array([0, 0, 0, 0, 1])
+    points = np.column_stack([np.linspace(0.1, 0.5, 5), np.full(5, 0.1)])
+    particles = Frame(0.3, points, {"kind": kind, "pressure": np.arange(5.0)}, [], {}, z)
+    fluid, pressure, walls = _split(particles, (0.5, 0.018))
+    np.testing.assert_array_equal(pressure, [0.0, 1.0])      # z = 0.5 and 0.51, not 0.6 or 0.2
+    assert len(fluid) == 2 and len(walls) == 1
+    interface = Frame(0.3, points, {}, [], {}, z)
+    assert len(_split(interface, (0.5, 0.05))[0]) == 3
+    assert len(_split(interface)[0]) == 5                     # no slab: everything (2D)
+    png, note = snapshot_figure(case, [0.3], {"mps": [particles], "vof": [interface]}, prefer_pyvista=False,
+                                slabs={"mps": 0.018, "vof": 0.05})
+    assert png[:4] == b"\x89PNG" and "matplotlib" in note
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
