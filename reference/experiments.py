@@ -205,31 +205,34 @@ def _zhou() -> dict[str, Series]:
 
 
 def _abdolmaleki() -> dict[str, Series]:
-    """Abdolmaleki et al.'s Fluent VOF of Zhou et al.'s dam break, published as
-    (t sqrt(g/H), h/H) and (t sqrt(g/H), p/(rho g H)); in s, m and Pa with H = 0.6 m."""
-    scale = math.sqrt(GRAVITY / ZHOU_H)
-    note = (f"t = T / sqrt(g / H), h = (h/H) H, p = P rho g H with H = {ZHOU_H} m, rho = 1000 kg/m^3, "
-            f"g = {GRAVITY} m/s^2 (the data are non-dimensional); a simulation: t = 0 at the release")
-    out = {}
-    for name, quantity, y_scale, unit in (("h1", "gauge", ZHOU_H, "m"), ("h2", "gauge", ZHOU_H, "m"),
-                                          ("p2", "pressure", 1000.0 * GRAVITY * ZHOU_H, "Pa")):
-        target = name.upper()
-        out[name] = _series(f"dambreak/openmps_abdolmaleki2004_fluent_{name}.csv", name, quantity, "numerical",
-                            f"Fluent VOF of Abdolmaleki et al. 2004, {target}", 1.0 / scale, y_scale, y_unit=unit,
-                            target=target, note=note)
-    return out
+    return _non_dimensional({name: (f"dambreak/openmps_abdolmaleki2004_fluent_{name}.csv", quantity, name.upper(),
+                                    f"Fluent VOF of Abdolmaleki et al. 2004, {name.upper()}")
+                             for name, quantity in (("h1", "gauge"), ("h2", "gauge"), ("p2", "pressure"))},
+                            ZHOU_H, "numerical", "a simulation: t = 0 at the release")
 
 
 def _wall_pressures(files: dict[str, tuple[str, str, str]], height: float) -> dict[str, Series]:
-    """Wall pressures published as (t sqrt(g/H), p / (rho g H)), ``files`` mapping a
-    name to (file, probe, label); returned in s and Pa with the column height H and
-    water's rho.  t = 0 at the release, as PySPH overlays its own simulation."""
+    """Measured wall pressures, ``files`` mapping a name to (file, probe, label); t = 0 at
+    the release, as PySPH overlays its own simulation."""
+    return _non_dimensional({name: (rel, "pressure", target, label) for name, (rel, target, label) in files.items()},
+                            height, "experiment", "t = 0 at the release, as PySPH overlays its own simulation")
+
+
+def _non_dimensional(files: dict[str, tuple[str, str, str, str]], height: float, kind: str,
+                     clock: str) -> dict[str, Series]:
+    """Records published as ``t sqrt(g/H)`` against ``h/H`` (gauges) or ``p/(rho g H)``
+    (pressures), ``files`` mapping a name to (file, quantity, target, label); returned
+    in s, m and Pa with the column height H and water's rho; ``clock`` says where the
+    records' t = 0 lies."""
     scale = math.sqrt(GRAVITY / height)
-    note = (f"t = T / sqrt(g / H), p = P rho g H with H = {height} m, rho = 1000 kg/m^3, g = {GRAVITY} m/s^2 "
-            "(the data are non-dimensional); t = 0 at the release, as PySPH overlays its own simulation")
-    return {name: _series(rel, name, "pressure", "experiment", label, 1.0 / scale, 1000.0 * GRAVITY * height,
-                          y_unit="Pa", target=target, note=note)
-            for name, (rel, target, label) in files.items()}
+    gauges = any(quantity == "gauge" for _, quantity, _, _ in files.values())
+    note = ("t = T / sqrt(g / H), " + ("h = (h/H) H, " if gauges else "")
+            + f"p = P rho g H with H = {height} m, rho = 1000 kg/m^3, g = {GRAVITY} m/s^2 "
+            f"(the data are non-dimensional); {clock}")
+    y_scale = {"gauge": (height, "m"), "pressure": (1000.0 * GRAVITY * height, "Pa")}
+    return {name: _series(rel, name, quantity, kind, label, 1.0 / scale, y_scale[quantity][0],
+                          y_unit=y_scale[quantity][1], target=target, note=note)
+            for name, (rel, quantity, target, label) in files.items()}
 
 
 def _phases_at(height: float, phases: tuple[tuple[str, float, float], ...]) -> tuple[tuple[str, float, float], ...]:
