@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from slosh import cli as slosh_cli
-from slosh.case import load_case
+from slosh.case import load_case, obstacle_spacing_limit
 from slosh.errors import SloshError
 from slosh.progress import make_progress
 from slosh.results import MANIFEST, write_json
@@ -66,8 +66,7 @@ def quick_overrides(case) -> dict:
         return quick
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
     spacing = min(2 * case.mps.spacing, smallest / 8)
-    for o in case.tank.obstacles:   # an obstacle stays re_laplacian spacings thick (slosh.case)
-        spacing = min(spacing, min(high - low for low, high in o.bounds(case.tank)) / case.mps.re_laplacian)
+    spacing = min(spacing, obstacle_spacing_limit(case))
     period = compare.excitation_period(case.to_dict())
     # rounded up to 10 ms: OpenFOAM writes times to its own precision, so round ends are safer
     duration = min(case.run.duration, math.ceil(100 * 3 * period) / 100 if period else 3.0)

@@ -606,8 +606,7 @@ def validate(case: Case) -> None:
             raise CaseError("run.duration", case.run.duration, f"the motion table ({case.motion.file}) covers "
                             f"{t[0]:g} to {t[-1]:g} s: the run must lie inside it (from 0 s)")
     _validate_mps(case)
-    for k, o in enumerate(tank.obstacles):
-        _validate_obstacle_resolution(f"tank.obstacles[{k}]", o, case)
+    _validate_obstacle_resolution(case)
     names = [p.name for p in case.probes] + [g.name for g in case.gauges]
     if len(set(names)) != len(names):
         raise CaseError("probes/gauges.name", names, "names must be unique")
@@ -650,15 +649,29 @@ def _validate_obstacle(prefix: str, o: Obstacle, tank: Tank) -> None:
         raise CaseError(prefix, dataclasses.asdict(o), "the obstacle fills the tank")
 
 
-def _validate_obstacle_resolution(prefix: str, o: Obstacle, case: Case) -> None:
-    """An obstacle with liquid on both sides along an axis must be at least the
-    Laplacian radius thick there, so that no particle interaction reaches through it
-    (baffles are thickened to six lattice layers for the same reason)."""
-    sizes = {"x": case.tank.length, "y": case.tank.height, "z": case.tank.width}
+def enclosed_thicknesses(tank: Tank):
+    """``(index, axis, low, high)`` of every obstacle extent with liquid on both sides
+    (neither end on the tank's wall): where no particle interaction may reach through."""
+    sizes = {"x": tank.length, "y": tank.height, "z": tank.width}
+    for k, o in enumerate(tank.obstacles):
+        for axis, (low, high) in zip("xyz", o.bounds(tank)):
+            if low > 0 and high < sizes[axis]:
+                yield k, axis, low, high
+
+
+def obstacle_spacing_limit(case: Case) -> float:
+    """The largest ``mps.spacing`` the obstacles allow: each at least ``mps.re_laplacian``
+    spacings thick between liquid on both sides (baffles are thickened to six lattice
+    layers for the same reason); infinite without obstacles."""
+    return min(((high - low) / case.mps.re_laplacian for _, _, low, high in enclosed_thicknesses(case.tank)),
+               default=math.inf)
+
+
+def _validate_obstacle_resolution(case: Case) -> None:
     need = case.mps.re_laplacian * case.mps.spacing
-    for axis, (low, high) in zip("xyz", o.bounds(case.tank)):
-        if low > 0 and high < sizes[axis] and high - low < need:
-            raise CaseError(f"{prefix}.{axis}", [low, high], f"{high - low:.4g} m thick: at mps.spacing = "
+    for k, axis, low, high in enclosed_thicknesses(case.tank):
+        if high - low < need:
+            raise CaseError(f"tank.obstacles[{k}].{axis}", [low, high], f"{high - low:.4g} m thick: at mps.spacing = "
                             f"{case.mps.spacing:g} m an obstacle must be at least mps.re_laplacian spacings "
                             f"({need:.4g} m) thick between liquid on both sides; use a finer spacing")
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from slosh.case import list_cases, load_case
+from slosh.case import list_cases, load_case, obstacle_spacing_limit
 from slosh.results import load_run
 from mps.runner import run_case
 
@@ -15,8 +15,7 @@ def coarse(case_name):
     spacing = smallest / 8.5          # just finer than the coarsest allowed (8 particles over the depth)
     if case.dimension == 3:
         spacing = max(spacing, 0.015)
-    for o in case.tank.obstacles:       # thick enough for the Laplacian's radius (slosh.case)
-        spacing = min(spacing, min(high - low for low, high in o.bounds(case.tank)) / (case.mps.re_laplacian + 0.01))
+    spacing = min(spacing, 0.99 * obstacle_spacing_limit(case))   # obstacles thick enough (slosh.case)
     return load_case(case_name, [f"mps.spacing={spacing}", "run.frame_interval=0"])
 
 
