@@ -269,8 +269,9 @@ def _snapshot_section(rep, case, runs, labels, scores, prefer_pyvista) -> None:
         rep.para("The runs stored no frames (frames.pvd) or interfaces to show.")
         return
     # 3D: each run's slice at mid-width, 0.6 of its own spacing or cell size either side
-    slabs = {lab: 0.6 * (compare.resolution(r).get("spacing_m") or compare.resolution(r).get("cell_size_m")
-                         or case.mps.spacing) for lab, r in with_frames}
+    sizes = {lab: compare.resolution(r) for lab, r in with_frames}
+    slabs = {lab: 0.6 * (size.get("spacing_m") or size.get("cell_size_m") or case.mps.spacing)
+             for lab, size in sizes.items()}
     data, note = snapshot_figure(case, instants, columns, prefer_pyvista=prefer_pyvista, slabs=slabs)
     where = (f" 3D: the slice at mid-width (z = {case.tank.width / 2:g} m), the points within 0.6 of each run's "
              "spacing or cell size of it." if case.dimension == 3 else "")

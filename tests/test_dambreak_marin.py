@@ -57,6 +57,13 @@ def assert_mean_within(scores: dict, phase: str, target: str, tolerance: float) 
         f"{target}, {phase}: mean {e['mean']:.0f} against {e['reference_mean']:.0f} ({e['mean_relative_error']:+.3f})")
 
 
+def assert_rise_within(scores: dict, phase: str, targets, tolerance: float) -> None:
+    """Each record's rise (a quarter of the reference's peak) within ``tolerance`` s of the reference's."""
+    for target in targets:
+        shift = scores["phases"][phase][target]["rise_time_shift_s"]
+        assert abs(shift) < tolerance, f"{target}: rise {1e3 * shift:+.1f} ms after the experiment's"
+
+
 @pytest.fixture(scope="module")
 def mps_run(tmp_path_factory):
     return mps_run_of(tmp_path_factory, CASE, SPACING, DURATION)
@@ -253,10 +260,7 @@ def test_mps_impact_arrives_with_lobovskys(lobovsky_scores):
     -0.5 ms and P3 -7.8 / -10.9 ms at 10 / 5 mm, interFoam (10 mm cells) +0.1 and +2.0
     ms.  15 ms: the surge covers about 5 cm in it at 3 m/s, five spacings, while the
     measured shifts spread over 11 ms between resolutions and methods."""
-    incident = lobovsky_scores["phases"]["incident flow"]
-    for probe in ("P1", "P3"):
-        shift = incident[probe]["rise_time_shift_s"]
-        assert abs(shift) < 0.015, f"{probe}: rise {1e3 * shift:+.1f} ms after the experiment's"
+    assert_rise_within(lobovsky_scores, "incident flow", ("P1", "P3"), 0.015)
 
 
 def test_mps_pressure_low_on_the_wall_follows_lobovskys(lobovsky_scores):
@@ -299,10 +303,7 @@ def test_mps_impact_reaches_the_box_with_kleefsmans(kleefsman_scores):
     covers the box's length (0.16 m, four spacings) in it at 3.5 m/s, where reading the
     experiment's clock as t sqrt(2g/H), as the PySPH docstring has it (shared/data), would
     put its impact 120 ms earlier."""
-    impact = kleefsman_scores["phases"]["impact"]
-    for probe in ("P1", "P3"):
-        shift = impact[probe]["rise_time_shift_s"]
-        assert abs(shift) < 0.045, f"{probe}: rise {1e3 * shift:+.1f} ms after the experiment's"
+    assert_rise_within(kleefsman_scores, "impact", ("P1", "P3"), 0.045)
 
 
 def test_mps_pressure_low_on_the_box_follows_kleefsmans(kleefsman_scores):

@@ -162,8 +162,8 @@ def test_obstacle_blocks_are_left_out_and_its_probes_sample_the_fluid_side():
     # the box's cells are the ones missing: 0.16 / 0.04 by 0.161 / 0.04 (4) by 0.4 / 0.04
     assert mesh.x.n_cells * mesh.y.n_cells * mesh.z.n_cells - mesh.n_cells == 4 * 4 * 10
     assert mesh.in_solid(2.5, 0.08, 0.5) and not mesh.in_solid(2.5, 0.08, 0.2) and not mesh.in_solid(2.5, 0.2, 0.5)
-    points = dict(zip(*(lambda plan: (plan.probe_names, plan.probe_points))(plan_sampling(case, mesh))))
-    p1 = points["P1"]
+    plan = plan_sampling(case, mesh)
+    p1 = dict(zip(plan.probe_names, plan.probe_points))["P1"]
     assert p1[0] < 2.42 and 2.42 - p1[0] == pytest.approx(mesh.x.size(2.41) / 2) and 0.3 < p1[2] < 0.7
 
 
