@@ -21,7 +21,7 @@ import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from slosh.errors import NumericalFailure
-from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_table
+from slosh.results import FORCES, GAUGES, MANIFEST, PROBES, force_columns, versions, write_json, write_table
 
 from .measure import Gauges, Probes
 from .output import write_frame, write_pvd
@@ -47,6 +47,15 @@ class Recorder:
         self.probe_rows: list[np.ndarray] = []
         self.gauge_rows: list[np.ndarray] = []
         self.frames: list[tuple[float, str]] = []
+        # forces.csv: rows (t, force..., moment...), each the mean over the interval
+        # between two samples, at its midpoint, from the impulses accumulated every step
+        # (MpsRun.accumulate_impulse); "impulse" is the running total, "last" its value
+        # and the time at the previous sample
+        self.force_rows: list[np.ndarray] = []
+        n = case.dimension + (1 if case.dimension == 2 else 3)
+        self.impulse = np.zeros(n)
+        self.last_impulse: np.ndarray | None = None
+        self.last_sample_t: float | None = None
         self.next = {"sample": 0.0, "frame": 0.0, "checkpoint": case.run.checkpoint_interval or np.inf}
         self.dt = {"min": np.inf, "max": 0.0, "sum": 0.0}
         self.iterations = {"sum": 0, "max": 0}
@@ -65,12 +74,20 @@ class Recorder:
 
     def to_arrays(self) -> dict:
         return {"probe_rows": np.array(self.probe_rows), "gauge_rows": np.array(self.gauge_rows),
+                "force_rows": np.array(self.force_rows), "impulse": self.impulse,
+                "last_impulse": np.array([] if self.last_impulse is None else self.last_impulse),
+                "last_sample_t": np.array([] if self.last_sample_t is None else [self.last_sample_t]),
                 "frames": json.dumps(self.frames), "next": json.dumps(self.next), "dt": json.dumps(self.dt),
                 "iterations": json.dumps(self.iterations), "density": json.dumps(self.density)}
 
     def from_arrays(self, data) -> None:
         self.probe_rows = [r for r in data["probe_rows"]]
         self.gauge_rows = [r for r in data["gauge_rows"]]
+        if "impulse" in data:
+            self.force_rows = [r for r in data["force_rows"]]
+            self.impulse = np.array(data["impulse"], dtype=float)
+            self.last_impulse = np.array(data["last_impulse"], dtype=float) if data["last_impulse"].size else None
+            self.last_sample_t = float(data["last_sample_t"][0]) if data["last_sample_t"].size else None
         self.frames = [tuple(f) for f in json.loads(str(data["frames"]))]
         self.next = json.loads(str(data["next"]))
         self.dt = json.loads(str(data["dt"]))
@@ -101,12 +118,67 @@ class MpsRun:
         self.rec = Recorder(case)
         self.output_s = 0.0
         self.status, self.error = "running", None
+        # the mass of a fluid particle (2D: of the tank's width) and the liquid's mass
+        s = self.solver
+        self.particle_mass = s.rho * s.l0 ** s.dim * (case.tank.width if s.dim == 2 else 1.0)
+        self.liquid_mass = self.particle_mass * s.n_fluid
+        self._momenta = None
+
+    # ------------------------------------------------------------------ forces
+    def momenta(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The liquid's momentum ``P``, its angular momentum about the pivot where it is
+        now ``L_p`` (2D: a 1-vector), the pivot's velocity ``v_p`` and the moment of the
+        weight about the pivot ``M (c - r_p) x g``, ``c`` the centre of mass."""
+        s = self.solver
+        r, v = s.position[:s.n_fluid], s.velocity[:s.n_fluid]
+        _, d, vp, _ = s.motion.frame(s.t)
+        rp = s.motion.pivot + d
+        m, n = self.particle_mass, max(s.n_fluid, 1)
+        # column by column: sums and dot products of strided columns, where (N, D)
+        # broadcasts loop per row (measured: 0.8 against 0.1 ms for 12,000 particles)
+        cols = [r[:, k] for k in range(s.dim)]
+        vels = [v[:, k] for k in range(s.dim)]
+        sv = np.array([float(c.sum()) for c in vels])
+        P = m * sv
+        c = np.array([float(col.sum()) / n for col in cols]) - rp    # centre of mass less the pivot
+
+        def moment(a, b):      # sum over particles of r_a v_b - r_b v_a, about the pivot
+            return float(np.dot(cols[a], vels[b]) - np.dot(cols[b], vels[a])) - (rp[a] * sv[b] - rp[b] * sv[a])
+        g = s.gravity
+        if s.dim == 2:
+            L = np.array([m * moment(0, 1)])
+            tg = np.array([self.liquid_mass * (c[0] * g[1] - c[1] * g[0])])
+        else:
+            L = m * np.array([moment(1, 2), moment(2, 0), moment(0, 1)])
+            tg = self.liquid_mass * np.cross(c, g)
+        return P, L, np.asarray(vp, dtype=float), tg
+
+    def accumulate_impulse(self, before, dt: float) -> None:
+        """Add a step's impulse of the liquid on the tank: the force is what the tank
+        does not give the liquid of its change of momentum, ``-dP/dt + M g``, and the
+        moment about the moving pivot ``-dL_p/dt - v_p x P + M (c - r_p) x g``
+        (trapezoidal over the step for the last two), so that a sample interval's mean
+        is exact for the force and second order for the moment."""
+        after = self.momenta()
+        (P0, L0, v0, g0), (P1, L1, v1, g1) = before, after
+        force = -(P1 - P0) + self.liquid_mass * self.solver.gravity * dt
+
+        def vxP(v, P):
+            return np.array([v[0] * P[1] - v[1] * P[0]]) if self.solver.dim == 2 else np.cross(v, P)
+        moment = -(L1 - L0) + 0.5 * dt * (g0 + g1 - vxP(v0, P0) - vxP(v1, P1))
+        self.rec.impulse = self.rec.impulse + np.concatenate([force, moment])
+        self._momenta = after
 
     # ------------------------------------------------------------------ outputs
     def sample(self) -> None:
-        s = self.solver
-        self.rec.probe_rows.append(np.concatenate([[s.t], self.probes(s.t)]))
-        self.rec.gauge_rows.append(np.concatenate([[s.t], self.gauges(s.t, s.fluid_tank_frame())]))
+        s, rec = self.solver, self.rec
+        rec.probe_rows.append(np.concatenate([[s.t], self.probes(s.t)]))
+        rec.gauge_rows.append(np.concatenate([[s.t], self.gauges(s.t, s.fluid_tank_frame())]))
+        if rec.last_sample_t is not None and s.t > rec.last_sample_t:
+            span = s.t - rec.last_sample_t
+            rec.force_rows.append(np.concatenate([[0.5 * (s.t + rec.last_sample_t)],
+                                                  (rec.impulse - rec.last_impulse) / span]))
+        rec.last_sample_t, rec.last_impulse = s.t, rec.impulse.copy()
 
     def frame(self) -> None:
         s = self.solver
@@ -122,7 +194,8 @@ class MpsRun:
 
     def write_series(self) -> None:
         for path, names, rows in ((PROBES, self.probes.names, self.rec.probe_rows),
-                                  (GAUGES, self.gauges.names, self.rec.gauge_rows)):
+                                  (GAUGES, self.gauges.names, self.rec.gauge_rows),
+                                  (FORCES, force_columns(self.case.dimension), self.rec.force_rows)):
             data = np.array(rows).reshape(-1, 1 + len(names))
             write_table(self.out / path, data[:, 0], {n: data[:, k + 1] for k, n in enumerate(names)})
 
@@ -215,8 +288,17 @@ class MpsRun:
             "blas": [{"api": p.get("internal_api"), "threads": p.get("num_threads")} for p in threadpool_info()],
             "heap_retains_freed_memory": s.heap_retained,
             "versions": versions(),
-            "outputs": {"probes": PROBES, "gauges": GAUGES, "frames": "frames.pvd",
-                        "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)"}},
+            "outputs": {"probes": PROBES, "gauges": GAUGES, "frames": "frames.pvd", "forces": FORCES,
+                        "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)",
+                                  "forces": "N and N m, inertial axes, moment about the pivot"},
+                        "force_method": (
+                            "momentum balance of the liquid: each row is the mean over the interval between two "
+                            "samples (at its midpoint) of -dP/dt + M g and of -dL_p/dt - v_p x P + M (c - r_p) x g, "
+                            "from the momenta before and after every step: everything the walls, baffles and "
+                            "obstacles do to the liquid (wall pressure, viscous drag, collisions, reflections), "
+                            "and also the net of the fluid's internal pressure forces, which MPS gradient models "
+                            "do not cancel exactly"),
+                        "liquid_mass_kg": self.liquid_mass},
         }
 
     def _time_step_rule(self) -> str:
@@ -249,9 +331,12 @@ class MpsRun:
             (self.out / CHECKPOINT).unlink(missing_ok=True)
             self._outputs()
         s, rec = self.solver, self.rec
+        self._momenta = self.momenta()
         try:
             while s.t < cfg.duration - 1e-12 and (max_steps is None or s.step_count < max_steps):
+                t0 = s.t
                 stats = s.step()
+                self.accumulate_impulse(self._momenta, s.t - t0)
                 rec.dt["min"] = min(rec.dt["min"], stats.dt)
                 rec.dt["max"] = max(rec.dt["max"], stats.dt)
                 rec.dt["sum"] += stats.dt

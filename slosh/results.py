@@ -4,7 +4,15 @@ A run directory holds
 
 - ``run.json``: the manifest (method, resolved case, status, versions, timings),
 - ``probes.csv``: ``t`` then one column per probe, gauge pressure in Pa,
-- ``gauges.csv``: ``t`` then one column per gauge, liquid column height in m.
+- ``gauges.csv``: ``t`` then one column per gauge, liquid column height in m,
+- ``forces.csv``: ``t`` then the force and moment the tank's contents exert on the
+  tank (its walls, baffles and obstacles), :func:`force_columns`: ``Fx, Fy, Mz`` in
+  2D, ``Fx, Fy, Fz, Mx, My, Mz`` in 3D.  Inertial axes (``x`` along the tank at rest,
+  ``y`` up, ``z`` across), N and N m, the moment about the motion's pivot where it is
+  at ``t`` (it moves with surge, heave and sway); the weight is included (a tank at
+  rest reads ``Fy = -M g``).  A 2D run reports the force on a tank of the case's
+  ``tank.width`` (a 2D section extruded across it).  Each method says how it measures
+  them in ``run.json`` (``outputs.force_method``).
 
 Everything is written atomically (a temporary file in the same directory, then
 ``os.replace``), so a reader never sees half a file.  Comparators read runs only
@@ -24,6 +32,12 @@ import numpy as np
 MANIFEST = "run.json"
 PROBES = "probes.csv"
 GAUGES = "gauges.csv"
+FORCES = "forces.csv"
+
+
+def force_columns(dimension: int) -> list[str]:
+    """The columns of ``forces.csv`` after ``t`` (see the module's docstring)."""
+    return ["Fx", "Fy", "Mz"] if dimension == 2 else ["Fx", "Fy", "Fz", "Mx", "My", "Mz"]
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -99,6 +113,8 @@ class RunResult:
     gauge_t: np.ndarray
     gauges: dict[str, np.ndarray]
     extra: dict = field(default_factory=dict)
+    force_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    forces: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def method(self) -> str:
@@ -123,4 +139,5 @@ def load_run(path: str | Path) -> RunResult:
     empty = (np.zeros(0), {})
     pt, probes = read_table(path / PROBES) if (path / PROBES).exists() else empty
     gt, gauges = read_table(path / GAUGES) if (path / GAUGES).exists() else empty
-    return RunResult(path, manifest, pt, probes, gt, gauges)
+    ft, forces = read_table(path / FORCES) if (path / FORCES).exists() else empty
+    return RunResult(path, manifest, pt, probes, gt, gauges, force_t=ft, forces=forces)

@@ -156,6 +156,25 @@ def test_hydrostatic_surface_stays_at_depth(hydrostatic):
     assert abs(mean - case.depth) < 0.3 * case.mps.spacing, f"mean column {mean:.5f} m vs depth {case.depth} m"
 
 
+def test_hydrostatic_force_is_the_weight(hydrostatic):
+    """The force on the tank at rest (forces.csv, the liquid's momentum balance): the
+    weight, nothing sideways, no moment about the bottom centre."""
+    case, run = hydrostatic
+    late = run.force_t >= run.force_t[-1] - 0.5
+    weight = run.manifest["outputs"]["liquid_mass_kg"] * G
+    # the lattice holds the case's liquid to a particle row: its mass within a spacing
+    # of the depth
+    assert weight == pytest.approx(RHO * G * case.depth * case.tank.length * case.tank.width,
+                                   rel=case.mps.spacing / case.depth)
+    # a still tank's momentum stays near 0, so the mean over 0.5 s of -dP/dt + M g is
+    # the weight to (P(end) - P(start)) / 0.5 s: particles creeping at 1 mm/s (the still-
+    # tank check's bound is 2 % of sqrt(g h), 20 mm/s) would move it by 0.02 % of M g;
+    # 0.5 % is what a scheme whose liquid accelerates on average would exceed
+    assert np.mean(run.forces["Fy"][late]) == pytest.approx(-weight, rel=5e-3)
+    assert abs(np.mean(run.forces["Fx"][late])) < 5e-3 * weight
+    assert abs(np.mean(run.forces["Mz"][late])) < 5e-3 * weight * case.tank.length
+
+
 def _narrow_hydrostatic_error(scheme: str, spacing: float, out) -> float:
     """The bottom probe's relative error, last 0.5 s of 2 s, in a 0.1 m long tank.
 

@@ -39,6 +39,11 @@ def test_resume_reproduces_uninterrupted_run(tmp_path, extra):
         np.testing.assert_array_equal(a.probes[name], b.probes[name])
     for name in a.gauges:
         np.testing.assert_array_equal(a.gauges[name], b.gauges[name])
+    # the force's impulses and the last sample's carry over the checkpoint
+    assert list(a.forces) == ["Fx", "Fy", "Mz"] and a.force_t.size == a.probe_t.size - 1
+    np.testing.assert_array_equal(a.force_t, b.force_t)
+    for name in a.forces:
+        np.testing.assert_array_equal(a.forces[name], b.forces[name])
     manifest = json.loads((tmp_path / "full" / "run.json").read_text())
     assert manifest["variants"]["pressure_equation"] == case.mps.pressure_equation
     # the consistent equation counts the unknown rows that kept the standard model
