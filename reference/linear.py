@@ -198,6 +198,66 @@ class LinearTank:
 
     def pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
         """Linear gauge pressure (Pa) ``(len(times), len(x))``; 0 where dry."""
+        p = self._linear_pressure(sol, x, y, z)
+        wet = y[None, :] <= self.h + self.eta(sol, x, z)
+        return np.where(wet, p, 0.0)
+
+    def forces(self, sol, times: np.ndarray, n_points: int | None = None) -> np.ndarray:
+        """Force and moment of the liquid on the tank, the columns of ``forces.csv``
+        (:func:`slosh.results.force_columns`): the linear pressure integrated over the
+        mean wetted walls (``0 <= y <= h``, Gauss-Legendre, ``n_points`` per side; the
+        pressure between ``h`` and ``h + eta`` is itself of first order, so its force is
+        of second), ``p n`` with ``n`` out of the liquid, the moment about the pivot,
+        both turned from the tank frame into the inertial one by the tank's rotation
+        (the weight's tilt in the tank frame then cancels against the rotation to first
+        order, as it must for a tilted tank at rest)."""
+        from slosh.motion import TankMotion  # noqa: PLC0415
+        case, h = self.case, self.h
+        L, W, dim3 = case.tank.length, case.tank.width, case.dimension == 3
+        n_points = n_points or (24 if dim3 else 64)
+        u, w = np.polynomial.legendre.leggauss(n_points)
+        u, w = 0.5 * (u + 1), 0.5 * w                         # on [0, 1]
+        pivot = np.asarray(case.pivot, dtype=float)
+        # faces: (points (N, D) in the tank frame, weights (N,) of area, outward normal)
+        if not dim3:
+            faces = [(np.column_stack([np.zeros(n_points), h * u]), h * w * W, (-1.0, 0.0)),
+                     (np.column_stack([np.full(n_points, L), h * u]), h * w * W, (1.0, 0.0)),
+                     (np.column_stack([L * u, np.zeros(n_points)]), L * w * W, (0.0, -1.0))]
+        else:
+            def grid(a, b):
+                A, B = np.meshgrid(a * u, b * u, indexing="ij")
+                return A.ravel(), B.ravel(), np.outer(a * w, b * w).ravel()
+            yz, xz, xy = grid(h, W), grid(L, W), grid(L, h)
+            zeros = np.zeros(n_points ** 2)
+            faces = [(np.column_stack([zeros, yz[0], yz[1]]), yz[2], (-1.0, 0.0, 0.0)),
+                     (np.column_stack([zeros + L, yz[0], yz[1]]), yz[2], (1.0, 0.0, 0.0)),
+                     (np.column_stack([xz[0], zeros, xz[1]]), xz[2], (0.0, -1.0, 0.0)),
+                     (np.column_stack([xy[0], xy[1], zeros]), xy[2], (0.0, 0.0, -1.0)),
+                     (np.column_stack([xy[0], xy[1], zeros + W]), xy[2], (0.0, 0.0, 1.0))]
+        D = 3 if dim3 else 2
+        F = np.zeros((len(times), D))
+        M = np.zeros((len(times), 3 if dim3 else 1))
+        for pts, area, normal in faces:
+            p = self._linear_pressure(sol, pts[:, 0], pts[:, 1], pts[:, 2] if dim3 else None)
+            load = p @ area                                  # (T,): the face's force magnitude
+            n = np.asarray(normal)
+            F += load[:, None] * n[None, :]
+            # moment of p n about the pivot: sum of (r - r_p) x n p dA
+            rel = pts - pivot[None, :]
+            if dim3:
+                M += (p * area[None, :]) @ np.cross(rel, n[None, :])
+            else:
+                M[:, 0] += (p * area[None, :]) @ (rel[:, 0] * n[1] - rel[:, 1] * n[0])
+        motion = TankMotion(case)
+        for i, t in enumerate(times):
+            R = motion.rotation(float(t))
+            F[i] = R @ F[i]
+            if dim3:
+                M[i] = R @ M[i]
+        return np.column_stack([F, M])
+
+    def _linear_pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+        """The linear pressure of :meth:`pressure` everywhere, wet or not."""
         h, rho, g = self.h, self.rho, self.g
         p = rho * (g + sol["acc"]["heave"][:, None]) * (h - y)[None, :]
         for ax, coord in zip(self.axes, (x, z)):
@@ -209,8 +269,7 @@ class LinearTank:
             modal = s["add"] @ (np.cos(k * coord[None, :]) * depth_decay / lam)
             psi = self._psi(ax, xi, y) + (ax["pivot"] - ax["length"] / 2) * (h - y)
             p -= rho * ((g * s["theta"] + s["sdd"])[:, None] * xi[None, :] + s["thdd"][:, None] * psi[None, :] + modal)
-        wet = y[None, :] <= h + self.eta(sol, x, z)
-        return np.where(wet, p, 0.0)
+        return p
 
 
 # --------------------------------------------------------------------------- run_case
@@ -222,7 +281,8 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
     ``substeps`` (integration sub-steps per sample, chosen from the shortest motion
     period when omitted).  ``resume``: a complete run of the same case is kept.
     """
-    from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_table  # noqa: PLC0415
+    from slosh.results import (FORCES, GAUGES, MANIFEST, PROBES, force_columns, versions,  # noqa: PLC0415
+                               write_json, write_table)
     start = time.perf_counter()
     options = dict(options)
     if options.pop("n_processes", None) is not None:
@@ -258,6 +318,8 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
     write_table(out / PROBES, times, {p.name: probe_p[:, i] for i, p in enumerate(case.probes)})
     write_table(out / GAUGES, times, {g.name: np.maximum(case.depth + eta_g[:, i], 0.0)
                                      for i, g in enumerate(case.gauges)})
+    loads = model.forces(sol, times)
+    write_table(out / FORCES, times, dict(zip(force_columns(case.dimension), loads.T)))
     max_ratio = float(np.max(np.abs(eta_g))) / case.depth if eta_g.size else 0.0
     if max_ratio > 0.2:
         log.warning("linear response reaches |eta| = %.0f %% of the depth: beyond small-amplitude theory",
@@ -272,6 +334,9 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
         "sample_interval_s": interval, "substeps": substeps,
         "natural_periods_s": [float(2 * math.pi / w) for w in model.axes[0]["omega"][:5]],
         "max_abs_eta_over_depth": max_ratio,
+        "outputs": {"probes": PROBES, "gauges": GAUGES, "forces": FORCES,
+                    "force_method": "linear pressure integrated over the mean wetted walls (Gauss-Legendre), "
+                                    "turned into the inertial frame; pressure only (inviscid)"},
     }
     write_json(manifest_path, manifest)
     log.info("linear run of %s: %d samples in %.2f s", case.name, len(times), manifest["wall_time_s"])

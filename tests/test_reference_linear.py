@@ -280,3 +280,88 @@ def test_roll_coupling_matches_the_fe_stokes_joukowski_potential():
         assert fe == pytest.approx(closed, rel=1e-5)
         assert m.coupling["surge"] == pytest.approx(ax["S"][m.n - 1] * math.sqrt(0.45), rel=1e-6) or \
             m.coupling["surge"] == pytest.approx(-ax["S"][m.n - 1] * math.sqrt(0.45), rel=1e-6)
+
+
+# --------------------------------------------------------------------------- forces
+def test_forces_at_rest_are_the_weight():
+    case = load_case("hydrostatic")
+    model, t, sol = solve(case, n_modes=20, substeps=1)
+    F = model.forces(sol, t)
+    weight = 1000 * 9.81 * case.depth * case.tank.length * case.tank.width
+    # Gauss-Legendre of 64 points integrates the linear hydrostatic pressure exactly:
+    # round-off only
+    assert np.allclose(F[:, 1], -weight, rtol=1e-12)
+    assert np.all(np.abs(F[:, [0, 2]]) < 1e-9 * weight)
+
+
+@pytest.mark.parametrize("kind, amp, pivot", [("surge", 0.004, None), ("roll", 0.004, [0.5, 0.0]),
+                                              ("roll", 0.004, [0.3, 0.7]), ("roll", 0.004, [0.3, 0.0]), ("roll", 0.004, [0.5, 0.7])])
+def test_forces_are_the_liquid_momentum_balance(kind, amp, pivot):
+    """The wall pressure integrated (LinearTank.forces) against the liquid's momentum:
+    the horizontal force of the liquid on the tank is -M x_c'', x_c the liquid's
+    centre of mass in the inertial frame, which linear theory puts at
+    xi_c = int xi eta dx / (L h) in the tank frame (tilted with it in roll).  The two
+    are independent routes through the modal solution (pressures at the walls against
+    the surface), so their agreement checks the integration, its normals and the turn
+    into the inertial frame."""
+    motion = {"kind": kind, "amplitude": amp, "period_ratio": 0.77}
+    if pivot is not None:
+        motion["pivot"] = pivot
+    case = make_case(motion, duration=4.0, interval=1e-3)
+    model, t, sol = solve(case, n_modes=100, substeps=2)
+    F = model.forces(sol, t)
+    x = np.linspace(0.0, L, 4001)
+    xi = x - L / 2
+    xc = np.trapezoid(xi[None, :] * model.eta(sol, x), x, axis=1) / (L * DEPTH)
+    yp = case.pivot[1]
+    theta = sol["x"]["theta"]
+    # the rigid part: the tank frame's centre of the still liquid, (L/2, h/2), moved
+    s = np.array([TankMotion(case).to_inertial(np.array([[L / 2 + c, DEPTH / 2]]), ti)[0, 0]
+                  for c, ti in zip(xc, t)])
+    mass = 1000 * L * DEPTH * case.tank.width
+    momentum_force = -mass * np.gradient(np.gradient(s, t), t)
+    inner = slice(50, -50)   # the one-sided differences at the ends
+    scale = np.abs(F[:, 0]).max()
+    # second differences at 1 ms of a signal of period 1.5 s: truncation about
+    # (omega dt)^2 / 12 = 1e-6 relative: 1e-3 of the largest force.  Beside it, the
+    # products linear theory leaves out and the two routes weigh differently: the tilt
+    # times the dynamic vertical force (a pivot off the centre line heaves the liquid
+    # by (x_p - L/2) theta), at most theta_max |Fy + M g|_max.  A sign or normal error
+    # would change the sloshing part, about half of the force here.
+    mass = 1000 * L * DEPTH * case.tank.width
+    second_order = np.abs(sol["x"]["theta"]).max() * np.abs(F[:, 1] + mass * G).max()
+    assert np.max(np.abs(F[inner, 0] - momentum_force[inner])) < 1e-3 * scale + 2 * second_order
+
+
+def test_roll_moment_is_the_weight_lever_when_slow():
+    """Rolled slowly (25 natural periods), the liquid's moment on the tank about the
+    pivot is its weight's, -M g (x_c - x_p), with x_c its centre of mass in the
+    inertial frame (linear theory's tilted surface shifts it by int xi eta dx / (L h)
+    in the tank frame)."""
+    case = make_case({"kind": "roll", "amplitude": 0.01, "period_ratio": 25.0, "ramp": 3.0, "pivot": [0.3, 0.1]},
+                     duration=3.5 * 25 * T1, interval=0.05)
+    model, t, sol = solve(case, n_modes=60, substeps=2)
+    F = model.forces(sol, t)
+    x = np.linspace(0.0, L, 4001)
+    xc = np.trapezoid((x - L / 2)[None, :] * model.eta(sol, x), x, axis=1) / (L * DEPTH)
+    motion = TankMotion(case)
+    centre = np.array([motion.to_inertial(np.array([[L / 2 + c, DEPTH / 2]]), ti)[0, 0] for c, ti in zip(xc, t)])
+    mass = 1000 * L * DEPTH * case.tank.width
+    weight_moment = -mass * G * (centre - case.pivot[0])
+    # the dynamic moment is (omega / omega_1)^2 = 0.16 % of the static one, the ramp's
+    # remnant 0.2 %: 1 % of the moment's swing (the pivot's offset from the centre adds
+    # a constant 98 N m, left out of the scale; measured 0.45 %).  The tilted surface's
+    # shift of the centre of mass is half of the swing: without it the check is 50 % off
+    swing = np.abs(weight_moment - weight_moment.mean()).max()
+    assert np.max(np.abs(F[:, 2] - weight_moment)) < 0.01 * swing
+    # a level surface in the inertial frame carries no horizontal force
+    assert np.abs(F[:, 0]).max() < 0.01 * mass * G * 0.01
+
+
+def test_run_case_writes_forces(tmp_path):
+    case = load_case("forced-surge")
+    run_case(case, tmp_path)
+    r = load_run(tmp_path)
+    assert list(r.forces) == ["Fx", "Fy", "Mz"] and r.force_t.size == r.probe_t.size
+    assert r.manifest["outputs"]["forces"] == "forces.csv"
+    assert np.all(np.isfinite(r.forces["Fx"])) and np.abs(r.forces["Fx"]).max() > 1.0
