@@ -7,8 +7,10 @@ words reach these files.
 """
 from __future__ import annotations
 
+from slosh.motion import TankMotion
+
 from .foamdict import Raw, number
-from .sampling import GAUGES, PRESSURE
+from .sampling import FORCES, GAUGES, PRESSURE
 
 WALLS = '"(walls|baffle.*)"'        # the tank walls and the two sides of every zero-thickness baffle
 
@@ -128,13 +130,29 @@ def _every(interval: float) -> dict:
     return {"writeControl": "timeStep", "writeInterval": 1}
 
 
+def forces_origin(case) -> tuple[float, float, float]:
+    """``CofR`` of the ``forces`` function object: where the motion's pivot is at t = 0
+    in OpenFOAM's coordinates (the tank-frame pivot plus the translation ``d(0)``, which
+    is nonzero only for a phased or tabulated translation; in 2D at mid-thickness of the
+    one-cell mesh).  A fixed point: the runner moves the moment to the pivot's position
+    at each sampled time."""
+    _, d, _, _ = TankMotion(case).frame(0.0)
+    p = [float(a) + float(b) for a, b in zip(case.pivot, d)]
+    if case.dimension == 2:
+        p.append(0.5 * case.vof.empty_thickness)
+    return tuple(p)
+
+
 def control_dict(case, plan, start_from: str = "startTime") -> dict:
     """``system/controlDict``: interFoam from 0 to ``run.duration`` with an adaptive
     step (``maxCo``, ``maxAlphaCo``, ``maxDeltaT``), fields written every
     ``run.checkpoint_interval`` (the restart points for ``--resume``), and three
     function objects: ``pressure`` (``p`` and ``alpha.water`` at the probe cells and
     the gas-reference cells), ``gauges`` (``alpha.water`` in every cell of each gauge
-    line) -- all moving with the tank, at ``run.probe_interval`` (0: every step) --
+    line) -- all moving with the tank --, ``forces`` (pressure ``p`` and the viscous
+    stress of the mixture, density ``rho``, integrated over every wall patch: the tank
+    walls and both sides of every zero-thickness baffle, not ``frontAndBack``; moment
+    about :func:`forces_origin`), all three at ``run.probe_interval`` (0: every step),
     and ``freeSurface`` (the ``alpha.water = 0.5`` iso-surface, VTK, at
     ``run.frame_interval``)."""
     run, v = case.run, case.vof
@@ -148,6 +166,12 @@ def control_dict(case, plan, start_from: str = "startTime") -> dict:
     if plan.gauge_names:
         functions[GAUGES] = {"type": "probes", "libs": Raw('("libsampling.so")'), **sample, "fixedLocations": False,
                              "fields": Raw("(alpha.water)"), "probeLocations": plan.gauge_point_list}
+    # forces writes its rows when it executes (v1912: forces::execute), so it executes on
+    # the probes' schedule too
+    run_at = {"executeControl": sample["writeControl"], "executeInterval": sample["writeInterval"]}
+    functions[FORCES] = {"type": "forces", "libs": Raw('("libforces.so")'), **sample, **run_at,
+                         "patches": Raw(f"({WALLS})"), "rho": "rho", "p": "p", "U": "U",
+                         "CofR": forces_origin(case), "log": False}
     if v.write_surface and run.frame_interval > 0:
         functions["freeSurface"] = {
             "type": "surfaces", "libs": Raw('("libsampling.so")'), "writeControl": "adjustableRunTime",

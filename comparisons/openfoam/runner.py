@@ -7,7 +7,7 @@ Pipeline (every step a subprocess argument list, never a shell; logs in
     -> setFields | (postProcess -func writeCellCentres + generated alpha)
     -> [decomposePar] -> interFoam [-parallel under mpirun]
 
-then ``DIR/probes.csv``, ``DIR/gauges.csv`` and ``DIR/run.json`` in the shared
+then ``DIR/probes.csv``, ``DIR/gauges.csv``, ``DIR/forces.csv`` and ``DIR/run.json`` in the shared
 result format (:mod:`slosh.results`).  A crash of interFoam, or a time step that
 collapses below ``vof.min_dt``, raises :class:`~slosh.errors.NumericalFailure`
 with the last 30 log lines after writing what was sampled (status ``failed``);
@@ -23,12 +23,13 @@ import time
 from pathlib import Path
 
 from slosh.errors import CaseError, NumericalFailure
-from slosh.results import GAUGES, MANIFEST, PROBES, versions, write_json, write_table
+from slosh.results import FORCES, GAUGES, MANIFEST, PROBES, versions, write_json, write_table
 
 from . import tools
+from .dictionaries import forces_origin
 from .foamdict import read_field_values, read_mesh_counts
 from .logs import LogState, step_statistics
-from .sampling import gauge_table, probe_table
+from .sampling import force_table, gauge_table, probe_table
 from .writer import Layout, initial_alpha, prepare, write_case, write_control, write_initial_fields
 
 log = logging.getLogger("slosh.vof")
@@ -92,7 +93,7 @@ def _previous_solver_time(out: Path) -> float:
 def _fresh(case, out: Path, foam: Path, n: int) -> Layout:
     if foam.exists():
         shutil.rmtree(foam)
-    for name in (PROBES, GAUGES):
+    for name in (PROBES, GAUGES, FORCES):
         (out / name).unlink(missing_ok=True)
     layout = write_case(case, foam, n_processes=n)
     build_mesh(layout)
@@ -220,16 +221,28 @@ def _manifest(layout: Layout, n: int, status: str, started: float) -> dict:
     return {"method": "vof", "status": status, "case": layout.case.to_dict(), "versions": vers,
             "cells": counts.get("nCells"), "points": counts.get("nPoints"), "n_processes": n,
             "openfoam": layout.describe(), "openfoam_dir": "openfoam", "time_steps": 0,
-            "dt": {"min": None, "max": None, "mean": None}, "wall_time_s": time.perf_counter() - started}
+            "dt": {"min": None, "max": None, "mean": None}, "wall_time_s": time.perf_counter() - started,
+            "outputs": {"probes": PROBES, "gauges": GAUGES, "forces": FORCES,
+                        "units": {"probes": "Pa (gauge)", "gauges": "m (liquid column height)",
+                                  "forces": "N and N m, inertial axes, moment about the pivot"},
+                        "force_method": FORCE_METHOD}}
+
+
+FORCE_METHOD = ("OpenFOAM forces function object: pressure p and viscous stress integrated over every wall patch "
+                "(tank walls and both sides of every baffle; both phases, the air's weight included), moment "
+                "moved from the fixed CofR to the pivot at its current position; a 2D run's one-cell-thick mesh "
+                "scaled from vof.empty_thickness to tank.width")
 
 
 def _finish(layout: Layout, out: Path, n: int, status: str, started: float, solver_time: float) -> dict:
-    """Write ``probes.csv`` and ``gauges.csv`` from what OpenFOAM sampled; the manifest."""
+    """Write ``probes.csv``, ``gauges.csv`` and ``forces.csv`` from what OpenFOAM sampled; the manifest."""
     foam = layout.foam_dir
     t, probes = probe_table(foam, layout.plan)
     write_table(out / PROBES, t, probes)
     tg, gauges = gauge_table(foam, layout.plan)
     write_table(out / GAUGES, tg, gauges)
+    tf, forces = force_table(foam, layout.case, forces_origin(layout.case))
+    write_table(out / FORCES, tf, forces)
     manifest = _manifest(layout, n, status, started)
     stats = step_statistics(foam)
     manifest.update(time_steps=stats["time_steps"], dt=stats["dt"], simulated_time_s=stats["end_time"],

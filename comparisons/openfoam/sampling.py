@@ -1,4 +1,5 @@
-"""Where OpenFOAM samples, and turning what it wrote into ``probes.csv`` / ``gauges.csv``.
+"""Where OpenFOAM samples, and turning what it wrote into ``probes.csv`` / ``gauges.csv``
+/ ``forces.csv``.
 
 - A case probe lies on a wall or baffle face.  It is sampled at the centre of the
   fluid cell adjacent to that face (a cell value: OpenFOAM's ``probes`` return the
@@ -22,10 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
+from slosh.motion import TankMotion
+from slosh.results import force_columns
+
 log = logging.getLogger("slosh.vof")
 
 PRESSURE = "pressure"      # function-object names (directories under postProcessing/)
 GAUGES = "gauges"
+FORCES = "forces"
 
 
 @dataclass
@@ -143,13 +148,8 @@ def plan_sampling(case, mesh) -> SamplePlan:
 
 
 # --------------------------------------------------------------------------- reading
-def read_probe_series(directory: Path, field: str) -> tuple[np.ndarray, np.ndarray]:
-    """Merge ``postProcessing/<fo>/<start>/<field>`` over restarts: ``(t, values[n_t, n_points])``.
-
-    A restarted run writes a new ``<start>`` directory; rows of an earlier one at or
-    after the next start are dropped (they were recomputed).
-    """
-    directory = Path(directory)
+def _start_dirs(directory: Path) -> list[tuple[float, Path]]:
+    """The ``<start>`` subdirectories of ``postProcessing/<fo>``, by start time."""
     starts = []
     if directory.is_dir():
         for d in directory.iterdir():
@@ -157,21 +157,52 @@ def read_probe_series(directory: Path, field: str) -> tuple[np.ndarray, np.ndarr
                 starts.append((float(d.name), d))
             except ValueError:
                 continue
-    starts.sort()
-    ts, vals = [], []
-    for k, (start, d) in enumerate(starts):
-        path = d / field
-        if not path.exists():
+    return sorted(starts, key=lambda s: s[0])
+
+
+def _merge(starts: list[tuple[float, Path]], pick) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``pick(start_dir)`` (a file or None) over restarts; rows of an earlier
+    start at or after the first row of the next one are dropped (they were recomputed).
+    A restart's first row comes a step after its start time, so the earlier run's row
+    at the restart time itself is kept."""
+    segments = []
+    for _, d in starts:
+        path = pick(d)
+        if path is None or not path.exists():
             continue
         t, v = _read_probe_file(path)
-        if k + 1 < len(starts):
-            keep = t < starts[k + 1][0] - 1e-12
+        if len(t):
+            segments.append((t, v))
+    ts, vals = [], []
+    for k, (t, v) in enumerate(segments):
+        if k + 1 < len(segments):
+            keep = t < segments[k + 1][0][0] - 1e-12
             t, v = t[keep], v[keep]
-        ts.append(t)
-        vals.append(v)
+        if len(t):
+            ts.append(t)
+            vals.append(v)
     if not ts:
         return np.zeros(0), np.zeros((0, 0))
     return np.concatenate(ts), np.concatenate(vals, axis=0)
+
+
+def read_probe_series(directory: Path, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """Merge ``postProcessing/<fo>/<start>/<field>`` over restarts: ``(t, values[n_t, n_points])``.
+
+    A restarted run writes a new ``<start>`` directory; rows of an earlier one at or
+    after the next start are dropped (they were recomputed).
+    """
+    return _merge(_start_dirs(Path(directory)), lambda d: d / field)
+
+
+def _latest_dat(d: Path, stem: str) -> Path | None:
+    """``<stem>.dat`` in ``d``, or the newest ``<stem>_<time>.dat``: OpenFOAM's
+    ``writeFile`` adds the time to the name instead of overwriting when a run restarts
+    from the same time twice, and the newer file holds the recomputed rows."""
+    files = [f for f in d.glob(f"{stem}*.dat") if f.name == f"{stem}.dat" or f.name.startswith(f"{stem}_")]
+    if not files:
+        return None
+    return max(files, key=lambda f: (f.stat().st_mtime_ns, f.name))
 
 
 def _read_probe_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -180,8 +211,8 @@ def _read_probe_file(path: Path) -> tuple[np.ndarray, np.ndarray]:
         for line in fh:
             if not line.strip() or line.lstrip().startswith("#"):
                 continue
-            try:
-                rows.append([float(v) for v in line.split()])
+            try:                                 # vectors are written "(x y z)"
+                rows.append([float(v) for v in line.replace("(", " ").replace(")", " ").split()])
             except ValueError:
                 break                            # a torn last line of a killed run
     if not rows:
@@ -219,3 +250,54 @@ def gauge_table(foam_dir: Path, plan: SamplePlan) -> tuple[np.ndarray, dict[str,
         out[name] = alpha[:, start:start + len(w)] @ w
         start += len(w)
     return t, out
+
+
+def read_forces(foam_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, F[n, 3], M[n, 3])`` of the ``forces`` function object over restarts: the
+    *total* (pressure + viscous) force and its moment about the function object's
+    ``CofR``, in OpenFOAM's (inertial) axes, for the mesh as it is (one cell thick in 2D).
+
+    OpenFOAM v1912 writes ``postProcessing/forces/<start>/force.dat`` and
+    ``moment.dat``, each a ``#`` header then rows ``t (total_x total_y total_z)
+    (pressure_x ...) (viscous_x ...)``.
+    """
+    starts = _start_dirs(Path(foam_dir) / "postProcessing" / FORCES)
+    tf, f = _merge(starts, lambda d: _latest_dat(d, "force"))
+    tm, m = _merge(starts, lambda d: _latest_dat(d, "moment"))
+    n = min(len(tf), len(tm))
+    if n == 0 or f.shape[1] < 3 or m.shape[1] < 3:
+        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    if not np.allclose(tf[:n], tm[:n], rtol=0, atol=1e-9 * max(1.0, float(np.abs(tf[:n]).max()))):
+        log.warning("%s: force.dat and moment.dat have different times; no forces read", foam_dir)
+        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    return tf[:n], f[:n, :3], m[:n, :3]
+
+
+def force_table(foam_dir: Path, case, cofr) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The columns of ``forces.csv`` (:func:`slosh.results.force_columns`).
+
+    The moment about the fixed ``cofr`` becomes the moment about the pivot where it is at
+    ``t``, ``r_p = pivot + d(t)``: ``M_p = M_CofR - (r_p - CofR) x F``.  A 2D mesh is
+    ``vof.empty_thickness`` thick; its force and moment are scaled to the tank's
+    ``tank.width`` (only ``Fx, Fy, Mz`` are reported).
+    """
+    names = force_columns(case.dimension)
+    t, F, M = read_forces(foam_dir)
+    if len(t) == 0:
+        return np.zeros(0), {name: np.zeros(0) for name in names}
+    motion = TankMotion(case)
+    cofr = np.asarray(cofr, dtype=float)
+    pivot = np.zeros(3)
+    pivot[:case.dimension] = case.pivot
+    if case.dimension == 2:
+        pivot[2] = cofr[2]                       # mid-thickness: the moment's z component does not depend on it
+    r = np.empty((len(t), 3))
+    for k, tk in enumerate(t):
+        d = motion.frame(float(tk))[1]
+        r[k] = pivot
+        r[k, :len(d)] += d
+    M = M - np.cross(r - cofr, F)
+    if case.dimension == 2:
+        scale = case.tank.width / case.vof.empty_thickness
+        return t, {"Fx": scale * F[:, 0], "Fy": scale * F[:, 1], "Mz": scale * M[:, 2]}
+    return t, dict(zip(names, [*F.T, *M.T]))

@@ -51,6 +51,9 @@ class Layout:
                 "baffles": {"solid": len(self.mesh.baffles.solid), "zero_thickness": len(self.mesh.baffles.thin)},
                 "obstacles": len(self.mesh.obstacles),
                 "pressure_reference_point": self.p_ref_point, "sampling": self.plan.describe(),
+                "forces": {"patches": d.WALLS.strip('"'), "CofR": d.forces_origin(self.case),
+                           "scale": (self.case.tank.width / self.case.vof.empty_thickness
+                                     if self.case.dimension == 2 else 1.0)},
                 "free_surface_frames": ("openfoam/postProcessing/freeSurface/<t>/alpha05.vtp"
                                         if self.case.vof.write_surface and self.case.run.frame_interval > 0 else None)}
 
