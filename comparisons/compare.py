@@ -9,6 +9,8 @@ reference it is given, and returns one plain dict (the ``--json`` output)::
      "methods": {LABEL: {"method", "path", "status", "wall_time_s", "resolution",
                          "probes": {NAME: {"peaks", "source", "relative_error", "series"}},
                          "gauges": {NAME: {"period", "source", "error", "period_relative_error"}},
+                         "forces": {NAME: {"source", "max_abs", "max_abs_relative_error", "series",
+                                           "forced"}},
                          "surge_front": {SERIES: {...}},
                          "records": {"release", "release_delay_s", "phases": {PHASE: {TARGET: {...}}}, ...},
                          "summary": {"error", "error_name"}}},
@@ -81,6 +83,12 @@ class Reference:
         if name in self.run.gauges and self.run.gauge_t.size:
             return self.run.gauge_t, self.run.gauges[name]
         return None
+
+    def force(self, name: str):
+        """``(t, F)`` of ``forces.csv`` column ``name`` (a run reference only), or None."""
+        if self.run is None or name not in self.run.forces or self.run.force_t.size < 2:
+            return None
+        return self.run.force_t, self.run.forces[name]
 
     def surge_fronts(self) -> list[Series]:
         return self.experiment.of("surge_front", kind="experiment") if self.experiment is not None else []
@@ -229,6 +237,7 @@ def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, ca
     for name, ref in ref_gauges.items():
         if name in run.gauges and run.gauge_t.size > 4:
             out["gauges"][name] = _score_gauge(run, name, ref, case)
+    out["forces"] = _score_forces(run, references, case)
     fronts = [s for r in references for s in r.surge_fronts()]
     if fronts:
         out["surge_front"] = _score_surge_front(run, fronts, case)
@@ -302,6 +311,55 @@ def _score_gauge(run, name, ref, case) -> dict:
     mine, theirs = entry["period"].get("period_zero_crossing_s"), ref_period.get("period_zero_crossing_s")
     entry["period_relative_error"] = (mine - theirs) / theirs if mine and theirs and np.isfinite(mine * theirs) else math.nan
     return entry
+
+
+def _score_forces(run, references, case) -> dict:
+    """Each ``forces.csv`` column against the first run reference that has it: the
+    largest magnitude and its relative error, the series error
+    (:func:`metrics.gauge_error`) and, under periodic forcing, the response at the
+    forcing period (:func:`metrics.harmonic_error`: amplitude and lag) after the ramp
+    and one period, with a free oscillation fitted beside it within 10 % of the first
+    natural period where that is known."""
+    out = {}
+    period = excitation_period(case)
+    window = free = None
+    if period:
+        ramp = float(case.get("motion", {}).get("ramp", 0.0) or 0.0)
+        window = (max(ramp, 1.0) * period, float(case.get("run", {}).get("duration", math.inf)))
+        try:
+            from slosh.case import first_natural_period_of  # noqa: PLC0415
+            natural = first_natural_period_of(case)
+            free = (0.9 * natural, 1.1 * natural)
+        except Exception:  # noqa: BLE001  (obstacles, no depth: no free period to fit)
+            free = None
+    length = float(case.get("tank", {}).get("length", 1.0))
+    for name in run.forces:
+        t, f = run.force_t, run.forces[name]
+        if t.size < 2:
+            continue
+        entry = {"source": None, "max_abs": float(np.max(np.abs(f)))}
+        ref = next((r for r in references if r.force(name) is not None), None)
+        if ref is not None and not _is_self(run, ref):
+            rt, rf = ref.force(name)
+            entry["source"] = ref.label
+            ref_max = float(np.max(np.abs(rf)))
+            # the reference's largest force (the weight, where it is included), and
+            # times the tank's length for a moment: a column below 1e-6 of that is
+            # round-off (a tank at rest's Fx), with no magnitude to relate to
+            scale = max(float(np.max(np.abs(ref.run.forces[n]))) for n in ref.run.forces if n.startswith("F"))
+            scale *= length if name.startswith("M") else 1.0
+            significant = ref_max > 1e-6 * scale
+            entry["max_abs_relative_error"] = entry["max_abs"] / ref_max - 1 if significant else math.nan
+            series = _safe(metrics.gauge_error, t, f, rt, rf, period)
+            if not significant or series.get("reference_rms_amplitude", 1.0) <= 1e-6 * scale:
+                # a constant reference (the weight at rest) or a vanishing one: no
+                # fluctuation to relate to
+                series = {"error": "the reference does not vary"}
+            entry["series"] = series
+            if period and window[1] - window[0] >= 2 * period:
+                entry["forced"] = _safe(metrics.harmonic_error, t, f, rt, rf, period, free, window)
+        out[name] = entry
+    return out
 
 
 def _score_surge_front(run, fronts: list[Series], case) -> dict:

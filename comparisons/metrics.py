@@ -147,6 +147,72 @@ def damped_cosine(t, y, period_guess: float, decay_guess: float = 5.0) -> dict:
             "phase": float(fit[3]), "offset": float(fit[4])}
 
 
+def harmonics(t, y, periods, window=None) -> dict:
+    """Least-squares fit of ``y = c + sum_k A_k cos(2 pi t / T_k - phi_k)`` at the given
+    periods ``T_k`` (s): the steady response of a forced signal at its forcing period,
+    beside a free oscillation at a natural period whose presence would otherwise bias
+    it.  Returns per period ``amplitude`` (in the unit of ``y``) and ``phase_deg`` (the
+    lag of the maximum after ``t = 0`` in degrees of that period, in (-180, 180]), and
+    ``offset``, ``residual_rms`` (what the periods leave unexplained) and ``samples``.
+    Raises ``ValueError`` with fewer samples than ``2 len(periods) + 2``."""
+    t, y = _window(*_sorted(t, y), window)
+    periods = [float(p) for p in np.atleast_1d(periods)]
+    if t.size < 2 * len(periods) + 2:
+        raise ValueError(f"{t.size} samples cannot fit {len(periods)} harmonics")
+    cols = [np.ones_like(t)]
+    for period in periods:
+        w = 2 * math.pi / period
+        cols += [np.cos(w * t), np.sin(w * t)]
+    A = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    out = {"offset": float(coef[0]), "samples": int(t.size),
+           "residual_rms": float(np.sqrt(np.mean((y - A @ coef) ** 2))), "harmonics": []}
+    for k, period in enumerate(periods):
+        a, b = coef[1 + 2 * k], coef[2 + 2 * k]
+        out["harmonics"].append({"period_s": period, "amplitude": float(math.hypot(a, b)),
+                                 "phase_deg": float(math.degrees(math.atan2(b, a)))})
+    return out
+
+
+def forced_and_free(t, y, period: float, free_range: tuple[float, float], window=None) -> dict:
+    """:func:`harmonics` at the forcing ``period`` and at the free period within
+    ``free_range`` (s) that leaves the least residual (bounded scalar search): a
+    method's free oscillation runs at its own natural period, which may differ from
+    the reference's by a per cent or two, and a fit at the wrong one would bias the
+    forced amplitude over a few periods.  Adds ``free_period_s``."""
+    lo, hi = free_range
+    best = minimize_scalar(lambda p: harmonics(t, y, [period, p], window)["residual_rms"],
+                           bounds=(lo, hi), method="bounded", options={"xatol": 1e-4 * hi})
+    out = harmonics(t, y, [period, float(best.x)], window)
+    out["free_period_s"] = float(best.x)
+    return out
+
+
+def harmonic_error(t_a, y_a, t_b, y_b, period: float, free_range=None, window=None) -> dict:
+    """Signal ``a`` against reference ``b`` at one forcing ``period``: the amplitude
+    ratio less 1 (``amplitude_error``) and the phase lag of ``a`` behind ``b``
+    (``phase_error_deg``), each fitted by :func:`harmonics` (``ValueError`` where the
+    reference has no response at that period); with ``free_range`` a
+    free oscillation is fitted beside it, each signal's at its own period
+    (:func:`forced_and_free`), reported as ``free_period_s`` and
+    ``reference_free_period_s``."""
+    def fit(t, y):
+        return harmonics(t, y, [period], window) if free_range is None else \
+            forced_and_free(t, y, period, free_range, window)
+    fa, fb = fit(t_a, y_a), fit(t_b, y_b)
+    ha, hb = fa["harmonics"][0], fb["harmonics"][0]
+    # a response below 1e-6 of the reference's largest value (the weight, in a vertical
+    # force under surge) is round-off: no amplitude to relate to
+    if hb["amplitude"] <= 1e-6 * float(np.max(np.abs(np.asarray(y_b, dtype=float)), initial=0.0)) \
+            or hb["amplitude"] == 0:
+        raise ValueError("the reference has no response at the forcing period")
+    lag = (ha["phase_deg"] - hb["phase_deg"] + 180.0) % 360.0 - 180.0
+    return {"amplitude": ha["amplitude"], "reference_amplitude": hb["amplitude"],
+            "amplitude_error": ha["amplitude"] / hb["amplitude"] - 1.0, "phase_error_deg": lag,
+            "offset": fa["offset"], "reference_offset": fb["offset"],
+            "free_period_s": fa.get("free_period_s"), "reference_free_period_s": fb.get("free_period_s")}
+
+
 # --------------------------------------------------------------------------- impact peaks
 def moving_average(t, y, width: float) -> np.ndarray:
     """Centred moving average over ``width`` seconds on any (sorted) time grid:

@@ -165,7 +165,7 @@ def mode_list(case) -> tuple[list[dict], str]:
     except Exception as exc:  # noqa: BLE001  (absent or failing module: fall back, and say why)
         reason = f"reference.modes unavailable ({type(exc).__name__}: {exc})"
     if case.tank.baffles or case.tank.chamfers or case.tank.obstacles:
-        return [], reason + "; no closed form for baffled or chamfered tanks"
+        return [], reason + "; no closed form for a tank with baffles, chamfers or obstacles"
     g, h, L = case.liquid.gravity, case.depth, case.tank.length
     out = []
     for n in range(1, 7):
@@ -236,6 +236,12 @@ def _series_sections(rep, case, runs, labels, experiment, scores) -> None:
                                                                drawn(found[0]) if found else None),
                    f"Liquid column height at {gauge.name} (x = {gauge.x:g} m)"
                    + ("; dots: the experiment" + shifted if found else "") + ".")
+    if any(run.force_t.size for run in runs):
+        rep.heading("Force and moment on the tank")
+        rep.figure("forces", figures.force_figure(runs, labels, scores),
+                   "The force and the moment about the pivot that the tank's contents exert on the tank (inertial "
+                   "axes; MPS: the liquid's momentum balance, each sample the mean over its interval; VOF: pressure "
+                   "and viscous stress over the walls; linear: the linear pressure over the mean wetted walls).")
     fronts = experiment.of("surge_front") if experiment else []
     if fronts:
         histories, delays = {}, {}

@@ -179,6 +179,37 @@ def records_table(scores: dict) -> Table | None:
     return table if table.rows else None
 
 
+FORCE_UNITS = {"F": "N", "M": "N m"}
+
+
+def force_table(scores: dict) -> Table | None:
+    """The force and moment on the tank (``forces.csv``) of every run against its
+    reference run."""
+    table = Table("Force and moment on the tank", ["quantity", "method", "against", "max |value|", "max error",
+                                                    "NRMS", "forced amplitude", "reference amplitude",
+                                                    "amplitude error", "lag (deg)", "free period (s)"],
+                  note="Forces in N, moments in N m about the motion's pivot, inertial axes, the weight included. "
+                       "Forced: the response at the forcing period, fitted after the ramp and one period with a free "
+                       "oscillation at each run's own period beside it (within 10 % of the first natural period); "
+                       "lag > 0: the method lags behind.")
+    names = []
+    for m in scores["methods"].values():
+        names += [n for n in m.get("forces", {}) if n not in names]
+    for name in names:
+        for label, m in scores["methods"].items():
+            e = m.get("forces", {}).get(name)
+            if not e:
+                continue
+            forced = e.get("forced") or {}
+            series = e.get("series") or {}
+            table.rows.append([f"{name} ({FORCE_UNITS.get(name[0], '')})", label, e.get("source") or "-",
+                               fmt(e.get("max_abs")), pct(e.get("max_abs_relative_error")),
+                               fmt(series.get("nrms"), 3), fmt(forced.get("amplitude")),
+                               fmt(forced.get("reference_amplitude")), pct(forced.get("amplitude_error")),
+                               fmt(forced.get("phase_error_deg"), 3), fmt(forced.get("free_period_s"))])
+    return table if table.rows else None
+
+
 def profile_table(scores: dict) -> Table | None:
     table = Table("Free-surface profiles against the published shapes",
                   ["method", "profile", "frame t (s)", "L2 (m)", "relative L2", "max |difference| (m)"],
@@ -196,7 +227,7 @@ def score_tables(scores: dict) -> list[Table]:
     tables = [runs_table(scores)]
     tables += [probe_table(scores, n) for n in sorted(names)]
     tables += [gauge_table(scores, n) for n in sorted(gauges)]
-    extra = [surge_front_table(scores), records_table(scores), profile_table(scores)]
+    extra = [force_table(scores), surge_front_table(scores), records_table(scores), profile_table(scores)]
     return tables + [t for t in extra if t is not None]
 
 

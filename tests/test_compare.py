@@ -192,3 +192,36 @@ def test_report_draws_the_delayed_front(tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert "dashed: each front started later by its fitted release delay" in text
     assert (tmp_path / "figures" / "surge_front.png").stat().st_size > 0
+
+
+def test_compare_scores_forces_at_the_forcing_period(tmp_path, capsys):
+    """forces.csv against a reference run: the forced response fitted beside a free
+    oscillation at each run's own period (forced-surge's periods; test_metrics has the
+    fit's own checks), the largest magnitude, and the table."""
+    case = load_case("forced-surge")
+    T, T1 = case.motion.period, case.motion.period / 1.3
+    t = np.arange(0, case.run.duration, 0.005)
+
+    def run(path, method, amplitude, lag_deg, free_period):
+        fx = amplitude * np.cos(2 * np.pi * t / T - math.radians(lag_deg)) + 2.0 * np.sin(2 * np.pi * t / free_period)
+        write_table(path / "forces.csv", t, {"Fx": fx, "Fy": np.full(t.size, -98.1), "Mz": 0.2 * fx})
+        write_table(path / "probes.csv", t, {p.name: np.zeros(t.size) for p in case.probes})
+        write_json(path / "run.json", {"method": method, "status": "complete", "case": case.to_dict(),
+                                       "wall_time_s": 1.0})
+        return path
+    ref = run(tmp_path / "lin", "linear", 2.79, 0.0, T1)
+    mps = run(tmp_path / "mps", "mps", 2.65, 4.0, 0.99 * T1)      # 5 % short, 4 degrees late, free 1 % fast
+    out = compare_json(capsys, mps, ref, "--reference", ref)
+    fx = out["methods"]["mps"]["forces"]["Fx"]
+    assert fx["source"] == "linear"
+    # exact signals: the fit recovers them to the bounded search's tolerance
+    assert fx["forced"]["amplitude_error"] == pytest.approx(2.65 / 2.79 - 1, abs=1e-3)
+    assert fx["forced"]["phase_error_deg"] == pytest.approx(4.0, abs=0.1)
+    assert fx["forced"]["free_period_s"] == pytest.approx(0.99 * T1, rel=1e-3)
+    assert out["methods"]["mps"]["forces"]["Mz"]["forced"]["amplitude_error"] == pytest.approx(2.65 / 2.79 - 1,
+                                                                                                abs=1e-3)
+    # a constant reference (the weight) has no forced response to relate to
+    assert "error" in out["methods"]["mps"]["forces"]["Fy"]["forced"]
+    assert main(["compare", str(mps), str(ref), "--reference", str(ref)]) == 0
+    text = capsys.readouterr().out
+    assert "Force and moment on the tank" in text and "-5.0 %" in text

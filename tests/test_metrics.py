@@ -258,3 +258,35 @@ def test_shared_release_delay_window_and_what_it_leaves():
     assert high["records"]["g"]["mean_relative_error"] == pytest.approx(0.2, abs=0.02)
     with pytest.raises(ValueError, match="fewer than two non-zero points"):
         metrics.shared_release_delay({"g": (t, surge(t), tb, surge(tb))}, max_delay=0.5, window=(0.0, 0.3))
+
+
+# --------------------------------------------------------------------------- harmonics
+def test_harmonics_separates_the_forced_response_from_a_free_oscillation():
+    # a forced response at 1.128 s beside a free one at 0.868 s (forced-surge's periods),
+    # over three forcing periods, with noise of a tenth of the amplitude: a least-squares
+    # fit at known periods is unbiased, and its error on the amplitude is about
+    # noise / sqrt(samples / 2) = 0.1 / 19 = 0.5 %; 2 % and 1 degree are four times that.
+    rng = np.random.default_rng(3)
+    t = np.arange(3.4, 6.8, 0.005)
+    y = 0.2 + 1.5 * np.cos(2 * np.pi * t / 1.128 - 0.6) + 0.4 * np.cos(2 * np.pi * t / 0.868 + 1.0)
+    out = metrics.harmonics(t, y + rng.normal(0, 0.15, t.size), [1.128, 0.868])
+    forced, free = out["harmonics"]
+    assert forced["amplitude"] == pytest.approx(1.5, rel=0.02)
+    assert forced["phase_deg"] == pytest.approx(math.degrees(0.6), abs=1.0)
+    assert free["amplitude"] == pytest.approx(0.4, rel=0.1)
+    assert out["offset"] == pytest.approx(0.2, abs=0.02)
+    assert out["residual_rms"] == pytest.approx(0.15, rel=0.1)
+
+
+def test_harmonic_error_reports_amplitude_and_lag_and_fails_a_wrong_signal():
+    t = np.arange(0, 10, 0.01)
+    ref = np.cos(2 * np.pi * t / 1.1)
+    late = 1.1 * np.cos(2 * np.pi * t / 1.1 - math.radians(20))
+    out = metrics.harmonic_error(t, late, t, ref, 1.1)
+    assert out["amplitude_error"] == pytest.approx(0.1, abs=1e-9)
+    assert out["phase_error_deg"] == pytest.approx(20.0, abs=1e-6)
+    # a response at another period has next to nothing at the forcing period
+    other = metrics.harmonic_error(t, np.cos(2 * np.pi * t / 0.7), t, ref, 1.1)
+    assert other["amplitude_error"] < -0.9
+    with pytest.raises(ValueError, match="no response"):
+        metrics.harmonic_error(t, ref, t, 0 * ref, 1.1)

@@ -308,5 +308,12 @@ def test_verify_with_the_real_mps_and_vof_methods(tmp_path):
     # the coarse MPS start-up overshoots by several % (measured: +19 % between the largest
     # values); 30 % still fails a factor-of-2 or sign error in either method.
     assert abs(bottom["relative_error"]["max"]) < 0.3
+    # both runs' forces.csv: scored against the VOF run's and drawn
+    fy = scores["methods"]["mps"]["forces"]["Fy"]
+    assert fy["source"] == "vof"
+    # the weight, 39.2 N of water (and 0.1 N of air in the VOF run): the largest
+    # magnitudes agree to the coarse MPS start-up's few per cent
+    assert abs(fy["max_abs_relative_error"]) < 0.1
+    assert "Force and moment on the tank" in (out / "report.html").read_text()
     md = (out / "report.md").read_text()
     assert "snapshots.png" in md and "Renderer:" in md  # particles and the VOF interface were drawn
