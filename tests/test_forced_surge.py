@@ -1,0 +1,126 @@
+"""Small-amplitude forced surge (cases.md D): every method follows the linear modal
+solution (reference.linear) at the forcing period, in the wave gauges, the wall
+pressures and the force and moment on the tank (``forces.csv``).
+
+The case (``cases/forced-surge.toml``) surges the free-sloshing tank at 1.3 times its
+first natural period, 5 mm, ramped in over one period.  Starting from rest leaves a free
+oscillation at the natural period as large as the forced one (linear theory without
+damping keeps it for ever), so each signal is fitted, after the ramp, with the forcing
+period and a free period of its own (``comparisons.metrics.forced_and_free``): a
+method's natural period may differ from the linear one by a per cent or two, and a fit
+at the wrong one would bias the forced amplitude over three periods.
+
+Tolerances, for the response at the forcing period:
+
+- amplitude 5 % for the pressures, the force and the moment: linear theory's own error
+  in the first harmonic is of third order at a forcing away from resonance (epsilon^2
+  with epsilon = eta / h = 0.09: about 1 %), and 30 particles or cells over the depth
+  resolve a wave of 0.5 m; the rigid liquid alone (M x'', no sloshing) is 44 % short
+  of the force, a flat surface 100 % short of the gauges;
+- amplitude 8 % for the gauges: the forced wave is 8 mm, 1.2 particle spacings, and a
+  gauge reads the column height from particles a spacing apart;
+- phase 10 degrees: the lag of a first mode with a damping ratio of 4.6 %
+  (tan(lag) = 2 zeta r / (1 - r^2), r = 1 / 1.3), several times the damping of these
+  methods (stabilised MPS's free sloshing decays in 18 s, zeta = 0.8 %: 3 degrees);
+- the free period 3 %: the free-sloshing check's tolerance (issue 2).
+"""
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from comparisons.metrics import forced_and_free, harmonic_error
+from reference.linear import run_case as run_linear
+from slosh.case import load_case
+from slosh.results import load_run
+
+CASE = load_case("forced-surge")
+T = CASE.motion.period
+T1 = T / 1.3
+WINDOW = (T, CASE.run.duration)           # after the one-period ramp
+FREE = (0.9 * T1, 1.1 * T1)
+MASS = CASE.liquid.density * CASE.tank.length * CASE.depth * CASE.tank.width
+
+
+@pytest.fixture(scope="module")
+def linear(tmp_path_factory):
+    out = tmp_path_factory.mktemp("linear")
+    run_linear(CASE, out)
+    return load_run(out)
+
+
+@pytest.fixture(scope="module")
+def mps(tmp_path_factory):
+    from mps.runner import run_case  # noqa: PLC0415
+    out = tmp_path_factory.mktemp("mps")
+    run_case(load_case("forced-surge", overrides={"mps.scheme": "stabilised"}), out)
+    return load_run(out)
+
+
+@pytest.fixture(scope="module")
+def vof(tmp_path_factory):
+    if shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"):
+        pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+    from comparisons.openfoam.runner import run_case  # noqa: PLC0415
+    out = tmp_path_factory.mktemp("vof")
+    run_case(CASE, out)
+    return load_run(out)
+
+
+def series(run):
+    """(name, t, values, tolerance) of every signal scored."""
+    out = [(f"gauge {n}", run.gauge_t, v - CASE.depth, 0.08) for n, v in run.gauges.items()]
+    out += [(f"probe {n}", run.probe_t, v, 0.05) for n, v in run.probes.items()]
+    out += [(n, run.force_t, run.forces[n], 0.05) for n in ("Fx", "Mz")]
+    return out
+
+
+def check_follows_linear(run, linear):
+    assert run.complete
+    failures = []
+    for (name, t, y, tol), (_, tl, yl, _) in zip(series(run), series(linear)):
+        e = harmonic_error(t, y, tl, yl, T, FREE, WINDOW)
+        line = (f"{name}: {100 * e['amplitude_error']:+.1f} % (of {e['reference_amplitude']:.4g}), "
+                f"lag {e['phase_error_deg']:+.1f} deg, free period {e['free_period_s']:.4f} s "
+                f"against {e['reference_free_period_s']:.4f} s")
+        print(line)
+        if abs(e["amplitude_error"]) > tol or abs(e["phase_error_deg"]) > 10.0:
+            failures.append(line)
+    assert not failures, failures
+    free = forced_and_free(run.force_t, run.forces["Fx"], T, FREE, WINDOW)["free_period_s"]
+    free_linear = forced_and_free(linear.force_t, linear.forces["Fx"], T, FREE, WINDOW)["free_period_s"]
+    assert free == pytest.approx(free_linear, rel=0.03)
+
+
+def test_linear_forced_response_is_the_case_description(linear):
+    """The case's description quotes the linear solution after the ramp: 18.7 mm from
+    rest at the walls and 5.65 N of force, forced and free together; the forced part
+    alone is 8.1 mm and 2.79 N, 1.8 times the rigid liquid's M x'' (1.55 N)."""
+    fx = forced_and_free(linear.force_t, linear.forces["Fx"], T, FREE, WINDOW)
+    rigid = MASS * CASE.motion.amplitude * (2 * np.pi / T) ** 2
+    assert fx["harmonics"][0]["amplitude"] == pytest.approx(2.79, rel=0.01)
+    assert fx["harmonics"][0]["amplitude"] / rigid == pytest.approx(1.8, rel=0.01)
+    late = linear.force_t > T
+    assert np.abs(linear.forces["Fx"][late]).max() == pytest.approx(5.65, rel=0.01)
+    eta = np.abs(linear.gauges["left"][linear.gauge_t > T] - CASE.depth).max()
+    assert eta == pytest.approx(0.0187, rel=0.01)
+    left = forced_and_free(linear.gauge_t, linear.gauges["left"], T, FREE, WINDOW)
+    assert left["harmonics"][0]["amplitude"] == pytest.approx(0.0081, rel=0.01)
+    assert fx["free_period_s"] == pytest.approx(T1, rel=1e-3)
+
+
+def test_mps_follows_linear_theory(mps, linear):
+    check_follows_linear(mps, linear)
+    # the weight: the momentum balance's mean vertical force, within the noise of its
+    # per-interval means (0.5 % of M g measured at rest, averaging down over 920 rows)
+    assert np.mean(mps.forces["Fy"]) == pytest.approx(-MASS * CASE.liquid.gravity, rel=2e-3)
+
+
+@pytest.mark.openfoam
+def test_vof_follows_linear_theory(vof, linear):
+    check_follows_linear(vof, linear)
+    # the weight of both phases: the air adds rho_air / rho_water of the ullage's
+    # volume, 0.12 % here
+    air = CASE.vof.air_density * CASE.tank.length * (CASE.tank.height - CASE.depth) * CASE.tank.width
+    assert np.mean(vof.forces["Fy"]) == pytest.approx(-(MASS + air) * CASE.liquid.gravity, rel=2e-3)
