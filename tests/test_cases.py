@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from slosh.case import list_cases, load_case, obstacle_spacing_limit
-from slosh.results import load_run
+from slosh.results import force_columns, load_run
 from mps.runner import run_case
 
 
@@ -28,6 +28,8 @@ def test_shipped_case_runs(name, tmp_path):
     assert list(run.probes) == [p.name for p in case.probes]
     assert list(run.gauges) == [g.name for g in case.gauges]
     assert np.all(np.isfinite(run.probe_t)) and all(np.all(np.isfinite(v)) for v in run.probes.values())
+    assert list(run.forces) == force_columns(case.dimension)
+    assert all(np.all(np.isfinite(v)) for v in run.forces.values())
 
 
 def test_period_ratio_resolves_to_closed_form():
