@@ -8,7 +8,6 @@ import math
 import os
 import re
 import shutil
-import tomllib
 
 import numpy as np
 import pytest
@@ -19,9 +18,11 @@ from comparisons.openfoam.foamdict import read_field_values
 from comparisons.openfoam.runner import build_mesh, run_case
 from comparisons.openfoam.sampling import force_table
 from comparisons.openfoam.writer import write_case
-from slosh.case import CASES_DIR, case_from_dict, load_case
+from slosh.case import case_from_dict, load_case
 from slosh.motion import TankMotion
 from slosh.results import FORCES, force_columns, load_run
+
+from shared_cases import baffled_spheric_roof
 
 # skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
 requires_openfoam = pytest.mark.skipif(
@@ -30,15 +31,8 @@ requires_openfoam = pytest.mark.skipif(
 
 
 def baffled_case(**sets):
-    """spheric10-roof with two zero-thickness plates (createBaffles: baffle0_*, baffle1_*)
-    and a thick roof plate (left out of the mesh: its faces are part of ``walls``)."""
-    data = tomllib.loads((CASES_DIR / "spheric10-roof.toml").read_text())
-    data["tank"]["baffles"] = [
-        {"orientation": "bottom", "position": 0.3, "size": 0.15},
-        {"orientation": "roof", "position": 0.6, "size": 0.1, "thickness": 0.03},
-        {"orientation": "horizontal", "position": 0.2, "start": 0.65, "size": 0.25}]
-    data["liquid"]["depth"] = 0.25
-    data["vof"] = {"cell_size": 0.02}
+    """:func:`shared_cases.baffled_spheric_roof` with ``{"section.key": value}`` set."""
+    data = baffled_spheric_roof()
     for key, value in sets.items():
         section, name = key.split(".")
         data.setdefault(section, {})[name] = value

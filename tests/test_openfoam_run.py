@@ -7,7 +7,6 @@ import json
 import math
 import os
 import shutil
-import tomllib
 
 import numpy as np
 import pytest
@@ -15,10 +14,12 @@ import pytest
 from comparisons.openfoam.checks import wall_motion_error
 from comparisons.openfoam.mesh import plan_mesh
 from comparisons.openfoam.runner import run_case
-from slosh.case import CASES_DIR, case_from_dict, load_case
+from slosh.case import case_from_dict, load_case
 from slosh.cli import main
 from slosh.errors import NumericalFailure
 from slosh.results import load_run
+
+from shared_cases import baffled_spheric_roof
 
 # skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
 pytestmark = [pytest.mark.openfoam,
@@ -159,16 +160,9 @@ def test_compare_scores_the_vof_surge_front_from_its_interfaces(tmp_path, capsys
 
 
 def test_baffled_tank_runs(tmp_path):
-    # every baffle kind: a zero-thickness bottom plate and shelf (createBaffles) and a
-    # 30 mm roof plate left out of the mesh, with probes on the plate faces
-    data = tomllib.loads((CASES_DIR / "spheric10-roof.toml").read_text())
-    data["tank"]["baffles"] = [
-        {"orientation": "bottom", "position": 0.3, "size": 0.15},
-        {"orientation": "roof", "position": 0.6, "size": 0.1, "thickness": 0.03},
-        {"orientation": "horizontal", "position": 0.2, "start": 0.65, "size": 0.25}]
-    data["liquid"]["depth"] = 0.25
+    # every baffle kind, with probes on the plate faces
+    data = baffled_spheric_roof()
     data["probes"] += [{"name": "plate_left", "x": 0.3, "y": 0.05}, {"name": "roof_plate", "x": 0.615, "y": 0.45}]
-    data["vof"] = {"cell_size": 0.02}
     data["run"]["duration"] = 0.3
     case = case_from_dict(data)
     run_case(case, tmp_path)
