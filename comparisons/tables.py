@@ -185,7 +185,7 @@ FORCE_UNITS = {"F": "N", "M": "N m"}
 def force_table(scores: dict) -> Table | None:
     """The force and moment on the tank (``forces.csv``) of every run against its
     reference run."""
-    table = Table("Force and moment on the tank", ["quantity", "method", "against", "max |value|", "max error",
+    table = Table("Force and moment on the tank", ["quantity", "method", "against", "largest magnitude", "its error",
                                                     "NRMS", "forced amplitude", "reference amplitude",
                                                     "amplitude error", "lag (deg)", "free period (s)"],
                   note="Forces in N, moments in N m about the motion's pivot, inertial axes, the weight included. "
@@ -246,7 +246,7 @@ def to_text(table: Table) -> str:
 def to_markdown(table: Table) -> str:
     def cell(text):
         return text.replace("|", "\\|")
-    out = [f"### {table.title}", "", "| " + " | ".join(table.header) + " |",
+    out = [f"### {table.title}", "", "| " + " | ".join(cell(h) for h in table.header) + " |",
            "|" + "|".join("---" for _ in table.header) + "|"]
     out += ["| " + " | ".join(cell(c) for c in r) + " |" for r in table.rows]
     if table.note:
