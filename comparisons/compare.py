@@ -237,7 +237,7 @@ def _score_run(run, references, ref_probes, ref_gauges, period, smoothing_ms, ca
     for name, ref in ref_gauges.items():
         if name in run.gauges and run.gauge_t.size > 4:
             out["gauges"][name] = _score_gauge(run, name, ref, case)
-    out["forces"] = _score_forces(run, references, case)
+    out["forces"] = _score_forces(run, references, case, smoothing_ms)
     fronts = [s for r in references for s in r.surge_fronts()]
     if fronts:
         out["surge_front"] = _score_surge_front(run, fronts, case)
@@ -313,13 +313,18 @@ def _score_gauge(run, name, ref, case) -> dict:
     return entry
 
 
-def _score_forces(run, references, case) -> dict:
+def _score_forces(run, references, case, smoothing_ms: float = SMOOTHING_MS) -> dict:
     """Each ``forces.csv`` column against the first run reference that has it: the
     largest magnitude and its relative error, the series error
     (:func:`metrics.gauge_error`) and, under periodic forcing, the response at the
     forcing period (:func:`metrics.harmonic_error`: amplitude and lag) after the ramp
     and one period, with a free oscillation fitted beside it within 10 % of the first
-    natural period where that is known."""
+    natural period where that is known and the forcing is more than 20 % from it.  Both signals are first smoothed over
+    ``smoothing_ms``, as the probe pressures are for their impact peaks (a load cell's
+    bandwidth: an MPS run's per-step momentum changes spike by ten times the force
+    around impacts)."""
+    def smooth(t, f):
+        return metrics.moving_average(t, f, smoothing_ms / 1000.0) if smoothing_ms > 0 and t.size > 1 else f
     out = {}
     period = excitation_period(case)
     window = free = None
@@ -329,18 +334,23 @@ def _score_forces(run, references, case) -> dict:
         try:
             from slosh.case import first_natural_period_of  # noqa: PLC0415
             natural = first_natural_period_of(case)
-            free = (0.9 * natural, 1.1 * natural)
+            # a free period searched within 10 % of the natural one, unless the forcing
+            # lies within 20 % of it: the two terms would then be nearly the same
+            # function over a few periods, and the fit ill-posed
+            free = None if 0.8 < period / natural < 1.2 else (0.9 * natural, 1.1 * natural)
         except Exception:  # noqa: BLE001  (obstacles, no depth: no free period to fit)
             free = None
     length = float(case.get("tank", {}).get("length", 1.0))
     for name in run.forces:
-        t, f = run.force_t, run.forces[name]
+        t = run.force_t
         if t.size < 2:
             continue
-        entry = {"source": None, "max_abs": float(np.max(np.abs(f)))}
+        f = smooth(t, run.forces[name])
+        entry = {"source": None, "max_abs": float(np.max(np.abs(f))), "smoothing_ms": smoothing_ms}
         ref = next((r for r in references if r.force(name) is not None), None)
         if ref is not None and not _is_self(run, ref):
             rt, rf = ref.force(name)
+            rf = smooth(rt, rf)
             entry["source"] = ref.label
             ref_max = float(np.max(np.abs(rf)))
             # the reference's largest force (the weight, where it is included), and

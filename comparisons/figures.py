@@ -225,16 +225,19 @@ def gauge_figure(name: str, runs: list, labels: list[str], scores: dict, experim
 def force_figure(runs: list, labels: list[str], scores: dict) -> bytes:
     """The horizontal force and the moment about the pivot (``forces.csv``) of every
     run that wrote them, one panel each (2D: ``Fx`` and ``Mz``; 3D: ``Fx``, ``Fz``,
-    ``Mx``, ``Mz``)."""
+    ``Mx``, ``Mz``), smoothed as the probe pressures are."""
     names = [n for n in ("Fx", "Fz", "Mx", "Mz") if any(n in r.forces and r.force_t.size for r in runs)]
+    smoothing = scores["settings"].get("smoothing_ms", 0.0)
     fig, axes = plt.subplots(len(names), 1, figsize=(11, 2.6 * len(names)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names):
         source = next((m.get("forces", {}).get(name, {}).get("source") for m in scores["methods"].values()
                        if m.get("forces", {}).get(name, {}).get("source")), None)
         for k, (run, label) in enumerate(zip(runs, labels)):
             if name in run.forces and run.force_t.size:
-                ax.plot(run.force_t, run.forces[name], color=colour(run.method, k),
-                        lw=1.6 if label == source else 0.9, label=label + (" (reference)" if label == source else ""))
+                shown = metrics.moving_average(run.force_t, run.forces[name], smoothing / 1000.0) \
+                    if smoothing > 0 and run.force_t.size > 1 else run.forces[name]
+                ax.plot(run.force_t, shown, color=colour(run.method, k), lw=1.6 if label == source else 0.9,
+                        label=label + (" (reference)" if label == source else "") + f" ({smoothing:g} ms avg)")
         ax.set_ylabel(f"{name} ({'N' if name[0] == 'F' else 'N m'})")
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)

@@ -241,7 +241,8 @@ def _series_sections(rep, case, runs, labels, experiment, scores) -> None:
         rep.figure("forces", figures.force_figure(runs, labels, scores),
                    "The force and the moment about the pivot that the tank's contents exert on the tank (inertial "
                    "axes; MPS: the liquid's momentum balance, each sample the mean over its interval; VOF: pressure "
-                   "and viscous stress over the walls; linear: the linear pressure over the mean wetted walls).")
+                   "and viscous stress over the walls; linear: the linear pressure over the mean wetted walls), "
+                   "smoothed as the probe pressures are.")
     fronts = experiment.of("surge_front") if experiment else []
     if fronts:
         histories, delays = {}, {}

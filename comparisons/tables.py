@@ -188,9 +188,11 @@ def force_table(scores: dict) -> Table | None:
     table = Table("Force and moment on the tank", ["quantity", "method", "against", "largest magnitude", "its error",
                                                     "NRMS", "forced amplitude", "reference amplitude",
                                                     "amplitude error", "lag (deg)", "free period (s)"],
-                  note="Forces in N, moments in N m about the motion's pivot, inertial axes, the weight included. "
+                  note="Forces in N, moments in N m about the motion's pivot, inertial axes, the weight included; "
+                       "every series smoothed over the probes' smoothing window (a load cell). "
                        "Forced: the response at the forcing period, fitted after the ramp and one period with a free "
-                       "oscillation at each run's own period beside it (within 10 % of the first natural period); "
+                       "oscillation at each run's own period beside it (within 10 % of the first natural period, where the forcing "
+                       "is more than 20 % from it); "
                        "lag > 0: the method lags behind.")
     names = []
     for m in scores["methods"].values():
