@@ -50,22 +50,42 @@ def linear(tmp_path_factory):
     return load_run(out)
 
 
-@pytest.fixture(scope="module")
-def mps(tmp_path_factory):
-    from mps.runner import run_case  # noqa: PLC0415
-    out = tmp_path_factory.mktemp("mps")
-    run_case(load_case("forced-surge", overrides={"mps.scheme": "stabilised"}), out)
-    return load_run(out)
+def has_openfoam() -> bool:
+    return shutil.which("interFoam") is not None or bool(os.environ.get("SLOSH_REQUIRE_OPENFOAM"))
 
 
 @pytest.fixture(scope="module")
-def vof(tmp_path_factory):
-    if shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"):
+def runs(tmp_path_factory):
+    """The MPS run here and the VOF run beside it (interFoam computes in its own
+    process: the two take the time of the longer on two cores, as in slosh verify)."""
+    from comparisons.beside import run_beside  # noqa: PLC0415
+    from mps.runner import run_case as run_mps  # noqa: PLC0415
+    mps_out, vof_out = tmp_path_factory.mktemp("mps"), tmp_path_factory.mktemp("vof")
+
+    def vof(stop):
+        from comparisons.openfoam.runner import run_case  # noqa: PLC0415
+        run_case(CASE, vof_out, stop=stop)
+        return load_run(vof_out)
+
+    def mps():
+        run_mps(load_case("forced-surge", overrides={"mps.scheme": "stabilised"}), mps_out)
+        return load_run(mps_out)
+    if not has_openfoam():
+        return {"mps": mps(), "vof": None}
+    (vof_run,), mps_run = run_beside([vof], mps)
+    return {"mps": mps_run, "vof": vof_run}
+
+
+@pytest.fixture(scope="module")
+def mps(runs):
+    return runs["mps"]
+
+
+@pytest.fixture(scope="module")
+def vof(runs):
+    if runs["vof"] is None:
         pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
-    from comparisons.openfoam.runner import run_case  # noqa: PLC0415
-    out = tmp_path_factory.mktemp("vof")
-    run_case(CASE, out)
-    return load_run(out)
+    return runs["vof"]
 
 
 def series(run):
