@@ -135,7 +135,8 @@ class MpsRun:
         rp = s.motion.pivot + d
         m, n = self.particle_mass, max(s.n_fluid, 1)
         # column by column: sums and dot products of strided columns, where (N, D)
-        # broadcasts loop per row (measured: 0.8 against 0.1 ms for 12,000 particles)
+        # broadcasts loop per row (measured: 0.045 against 0.79 ms a step for 12,780 fluid
+        # particles, spheric10-roof at 5 mm: 0.14 % of its 31.9 ms step)
         cols = [r[:, k] for k in range(s.dim)]
         vels = [v[:, k] for k in range(s.dim)]
         sv = np.array([float(c.sum()) for c in vels])
