@@ -295,7 +295,8 @@ def test_forces_at_rest_are_the_weight():
 
 
 @pytest.mark.parametrize("kind, amp, pivot", [("surge", 0.004, None), ("roll", 0.004, [0.5, 0.0]),
-                                              ("roll", 0.004, [0.3, 0.7]), ("roll", 0.004, [0.3, 0.0]), ("roll", 0.004, [0.5, 0.7])])
+                                              ("roll", 0.004, [0.3, 0.7]), ("roll", 0.004, [0.3, 0.0]),
+                                              ("roll", 0.004, [0.5, 0.7])])
 def test_forces_are_the_liquid_momentum_balance(kind, amp, pivot):
     """The wall pressure integrated (LinearTank.forces) against the liquid's momentum:
     the horizontal force of the liquid on the tank is -M x_c'', x_c the liquid's
@@ -313,8 +314,6 @@ def test_forces_are_the_liquid_momentum_balance(kind, amp, pivot):
     x = np.linspace(0.0, L, 4001)
     xi = x - L / 2
     xc = np.trapezoid(xi[None, :] * model.eta(sol, x), x, axis=1) / (L * DEPTH)
-    yp = case.pivot[1]
-    theta = sol["x"]["theta"]
     # the rigid part: the tank frame's centre of the still liquid, (L/2, h/2), moved
     s = np.array([TankMotion(case).to_inertial(np.array([[L / 2 + c, DEPTH / 2]]), ti)[0, 0]
                   for c, ti in zip(xc, t)])
@@ -322,13 +321,13 @@ def test_forces_are_the_liquid_momentum_balance(kind, amp, pivot):
     momentum_force = -mass * np.gradient(np.gradient(s, t), t)
     inner = slice(50, -50)   # the one-sided differences at the ends
     scale = np.abs(F[:, 0]).max()
-    # second differences at 1 ms of a signal of period 1.5 s: truncation about
-    # (omega dt)^2 / 12 = 1e-6 relative: 1e-3 of the largest force.  Beside it, the
+    # second differences at 1 ms of a signal of period 0.9 s: truncation about
+    # (omega dt)^2 / 12 = 4e-6 relative: 1e-3 of the largest force.  Beside it, the
     # products linear theory leaves out and the two routes weigh differently: the tilt
     # times the dynamic vertical force (a pivot off the centre line heaves the liquid
     # by (x_p - L/2) theta), at most theta_max |Fy + M g|_max.  A sign or normal error
-    # would change the sloshing part, about half of the force here.
-    mass = 1000 * L * DEPTH * case.tank.width
+    # would change the sloshing part, which exceeds the force itself here (surge: 16 N
+    # against 6.9 N; above the first resonance it opposes the rigid liquid's 9.5 N).
     second_order = np.abs(sol["x"]["theta"]).max() * np.abs(F[:, 1] + mass * G).max()
     assert np.max(np.abs(F[inner, 0] - momentum_force[inner])) < 1e-3 * scale + 2 * second_order
 
