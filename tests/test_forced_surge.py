@@ -132,8 +132,10 @@ def test_linear_forced_response_is_the_case_description(linear):
 
 def test_mps_follows_linear_theory(mps, linear):
     check_follows_linear(mps, linear)
-    # the weight: the momentum balance's mean vertical force, within the noise of its
-    # per-interval means (0.5 % of M g measured at rest, averaging down over 920 rows)
+    # the weight: the mean of the interval means is -M g less the change of the liquid's
+    # vertical momentum over the run divided by its 4.6 s (the sloshing's vertical
+    # velocities, mm/s, make that 1e-4 of M g), and the lattice's mass is the case's
+    # to the snapped 5e-6 of the tank; 2e-3 is what a wrong mass or gravity would break
     assert np.mean(mps.forces["Fy"]) == pytest.approx(-MASS * CASE.liquid.gravity, rel=2e-3)
 
 
