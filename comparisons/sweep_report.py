@@ -16,6 +16,11 @@ excitation cycles (:func:`comparisons.metrics.impact_peaks`):
   first excitation period (the thesis leaves out the first cycle, whose slosh has
   not grown yet): ``_peak_mean``, ``_peak_std`` (ddof 1), ``_peak_count``.
 
+For each column of ``forces.csv`` (the force and moment on the tank), ``<F>_max_abs``:
+its largest magnitude smoothed like the probes, and ``<F>_amplitude``: its response at
+the excitation period (:func:`comparisons.metrics.harmonics`), fitted after the first
+excitation period (empty for records shorter than two periods).
+
 For each gauge, ``<gauge>_period_s``: the dominant period of the liquid column
 height (:func:`comparisons.metrics.dominant_period`, spectrum estimate, after the
 first two excitation periods when the record is long enough; empty for records
@@ -35,7 +40,7 @@ import numpy as np
 
 from comparisons.compare import SMOOTHING_MS
 from comparisons.compare import excitation_period as forcing_period
-from comparisons.metrics import dominant_period, impact_peaks
+from comparisons.metrics import dominant_period, harmonics, impact_peaks, moving_average
 from comparisons.sweep import format_value
 from slosh.results import load_run
 
@@ -82,6 +87,8 @@ def run_metrics(path: str | Path) -> dict:
     for name, p in run.probes.items():
         out.update(probe_metrics(name, run.probe_t, p, period, rho * g * max(depth - probes[name]["y"], 0.0),
                                  rho * g * depth))
+    for name, f in run.forces.items():
+        out.update(force_metrics(name, run.force_t, f, period))
     for name, eta in run.gauges.items():
         value = math.nan
         if len(run.gauge_t) > 3 and np.ptp(run.gauge_t) >= MIN_PERIODS_FOR_PERIOD * period:
@@ -110,8 +117,22 @@ def probe_metrics(name: str, t, p, period: float, p_static: float, p_scale: floa
     return row
 
 
+def force_metrics(name: str, t, f, period: float) -> dict:
+    """``<name>_max_abs`` and ``<name>_amplitude`` of one force or moment record (N or
+    N m); see the module docstring."""
+    row = {f"{name}_max_abs": math.nan, f"{name}_amplitude": math.nan}
+    if len(t) < 3:
+        return row
+    order = np.argsort(t, kind="stable")
+    t, f = np.asarray(t, dtype=float)[order], np.asarray(f, dtype=float)[order]
+    row[f"{name}_max_abs"] = float(np.max(np.abs(moving_average(t, f, SMOOTHING_MS / 1000.0))))
+    start = float(t[0]) + SKIP_PERIODS * period
+    if float(t[-1]) - start >= period:
+        row[f"{name}_amplitude"] = harmonics(t, f, [period], (start, float(t[-1])))["harmonics"][0]["amplitude"]
+    return row
+
+
 def _smoothed_max(t, p) -> float:
-    from comparisons.metrics import moving_average  # noqa: PLC0415
     order = np.argsort(t, kind="stable")
     return float(np.max(moving_average(np.asarray(t)[order], np.asarray(p)[order], SMOOTHING_MS / 1000.0)))
 

@@ -222,3 +222,22 @@ def test_dask_cluster_gives_the_local_summary(tmp_path):
         twin = tmp_path / "dask" / job.out.relative_to(tmp_path / "local")
         assert (twin / "probes.csv").read_bytes() == (job.out / "probes.csv").read_bytes()
         assert (twin / "frames.pvd").exists() and any((twin / "frames").iterdir())
+
+
+def test_force_metrics_of_a_known_oscillation():
+    """A force of 3 N at the excitation period on a 98 N weight, with a 1 ms spike of
+    40 N: the 5 ms smoothing leaves a fifth of the spike (8 N) above 101 N; the
+    amplitude after the first period is the 3 N (least squares at a known period over
+    whole periods: exact but for the spike's share, 40 N x 1 ms x 2 / 3 s = 0.03 N)."""
+    from comparisons.sweep_report import force_metrics  # noqa: PLC0415
+    t = np.arange(0.0, 4.0, 1e-3)
+    f = -98.0 + 3.0 * np.cos(2 * np.pi * t / 1.0)
+    row = force_metrics("Fy", t, f, period=1.0)
+    assert row["Fy_max_abs"] == pytest.approx(101.0, rel=1e-3)
+    assert row["Fy_amplitude"] == pytest.approx(3.0, rel=1e-6)
+    f[2500] -= 40.0
+    spiked = force_metrics("Fy", t, f, period=1.0)
+    assert spiked["Fy_max_abs"] == pytest.approx(98.0 + 3.0 + 40.0 / 5, rel=0.01)
+    assert spiked["Fy_amplitude"] == pytest.approx(3.0, abs=0.03)
+    short = force_metrics("Fy", t[:1500], f[:1500], period=1.0)
+    assert math.isnan(short["Fy_amplitude"]) and short["Fy_max_abs"] > 100
