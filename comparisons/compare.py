@@ -319,12 +319,12 @@ def _score_forces(run, references, case, smoothing_ms: float = SMOOTHING_MS) -> 
     (:func:`metrics.gauge_error`) and, under periodic forcing, the response at the
     forcing period (:func:`metrics.harmonic_error`: amplitude and lag) after the ramp
     and one period, with a free oscillation fitted beside it within 10 % of the first
-    natural period where that is known and the forcing is more than 20 % from it.  Both signals are first smoothed over
-    ``smoothing_ms``, as the probe pressures are for their impact peaks (a load cell's
+    natural period where that is known and the forcing is more than 20 % from it.
+    Both signals are first smoothed over ``smoothing_ms``, as the probe pressures are for their impact peaks (a load cell's
     bandwidth: an MPS run's per-step momentum changes spike by ten times the force
     around impacts)."""
-    def smooth(t, f):
-        return metrics.moving_average(t, f, smoothing_ms / 1000.0) if smoothing_ms > 0 and t.size > 1 else f
+    def smooth(t, f):          # a copy unsmoothed for smoothing_ms = 0 (moving_average)
+        return metrics.moving_average(t, f, smoothing_ms / 1000.0)
     out = {}
     period = excitation_period(case)
     window = free = None

@@ -234,8 +234,7 @@ def force_figure(runs: list, labels: list[str], scores: dict) -> bytes:
                        if m.get("forces", {}).get(name, {}).get("source")), None)
         for k, (run, label) in enumerate(zip(runs, labels)):
             if name in run.forces and run.force_t.size:
-                shown = metrics.moving_average(run.force_t, run.forces[name], smoothing / 1000.0) \
-                    if smoothing > 0 and run.force_t.size > 1 else run.forces[name]
+                shown = metrics.moving_average(run.force_t, run.forces[name], smoothing / 1000.0)
                 ax.plot(run.force_t, shown, color=colour(run.method, k), lw=1.6 if label == source else 0.9,
                         label=label + (" (reference)" if label == source else "") + f" ({smoothing:g} ms avg)")
         ax.set_ylabel(f"{name} ({'N' if name[0] == 'F' else 'N m'})")

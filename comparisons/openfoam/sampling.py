@@ -189,8 +189,8 @@ def _merge(starts: list[tuple[float, Path]], pick) -> tuple[np.ndarray, np.ndarr
 def read_probe_series(directory: Path, field: str) -> tuple[np.ndarray, np.ndarray]:
     """Merge ``postProcessing/<fo>/<start>/<field>`` over restarts: ``(t, values[n_t, n_points])``.
 
-    A restarted run writes a new ``<start>`` directory; rows of an earlier one at or
-    after the next start are dropped (they were recomputed).
+    A restarted run writes a new ``<start>`` directory; rows of an earlier one from the
+    next one's first row on are dropped (they were recomputed, :func:`_merge`).
     """
     return _merge(_start_dirs(Path(directory)), lambda d: d / field)
 
@@ -273,6 +273,12 @@ def read_forces(foam_dir: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tf[:n], f[:n, :3], m[:n, :3]
 
 
+def force_scale(case) -> float:
+    """The factor from the mesh's forces to the tank's: a 2D mesh is one cell of
+    ``vof.empty_thickness`` across, the tank ``tank.width``; 1 in 3D."""
+    return case.tank.width / case.vof.empty_thickness if case.dimension == 2 else 1.0
+
+
 def force_table(foam_dir: Path, case, cofr) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The columns of ``forces.csv`` (:func:`slosh.results.force_columns`).
 
@@ -298,6 +304,6 @@ def force_table(foam_dir: Path, case, cofr) -> tuple[np.ndarray, dict[str, np.nd
         r[k, :len(d)] += d
     M = M - np.cross(r - cofr, F)
     if case.dimension == 2:
-        scale = case.tank.width / case.vof.empty_thickness
+        scale = force_scale(case)
         return t, {"Fx": scale * F[:, 0], "Fy": scale * F[:, 1], "Mz": scale * M[:, 2]}
     return t, dict(zip(names, [*F.T, *M.T]))

@@ -21,7 +21,7 @@ from . import dictionaries as d
 from .foamdict import scalar_list, write_dict
 from .mesh import TankMesh, block_mesh_dict, plan_mesh, thin_baffle_dicts
 from .motion import TABLE_FILE, dynamic_mesh_dict, motion_table, representation
-from .sampling import SamplePlan, plan_sampling
+from .sampling import SamplePlan, force_scale, plan_sampling
 
 
 @dataclass
@@ -52,8 +52,7 @@ class Layout:
                 "obstacles": len(self.mesh.obstacles),
                 "pressure_reference_point": self.p_ref_point, "sampling": self.plan.describe(),
                 "forces": {"patches": d.WALLS.strip('"'), "CofR": d.forces_origin(self.case),
-                           "scale": (self.case.tank.width / self.case.vof.empty_thickness
-                                     if self.case.dimension == 2 else 1.0)},
+                           "scale": force_scale(self.case)},
                 "free_surface_frames": ("openfoam/postProcessing/freeSurface/<t>/alpha05.vtp"
                                         if self.case.vof.write_surface and self.case.run.frame_interval > 0 else None)}
 
