@@ -89,10 +89,14 @@ def add_arguments(parser) -> None:
 
 
 # --------------------------------------------------------------------------- support
+def interfoam_on_path() -> bool:
+    return shutil.which("interFoam") is not None
+
+
 def support(case, method: str) -> tuple[bool, str]:
     """Whether ``method`` applies to ``case`` here, and why (not)."""
     if method == "vof":
-        if shutil.which("interFoam") is None:
+        if not interfoam_on_path():
             return False, "skipped: OpenFOAM's interFoam is not on PATH (Debian: apt-get install -y openfoam)"
         return True, "OpenFOAM interFoam"
     if method == "linear":

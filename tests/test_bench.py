@@ -1,12 +1,12 @@
 """The benchmarks run and write their figures (speed itself is never asserted)."""
 import json
-import os
-import shutil
 
 import pytest
 
 from slosh.cli import main
 from slosh.errors import CaseError
+
+from optional import requires_openfoam
 
 
 def test_bench_mps_writes_its_figures(tmp_path, capsys):
@@ -207,8 +207,7 @@ def test_vs_error_keeps_a_failed_run_as_a_row(tmp_path):
 
 
 @pytest.mark.openfoam
-@pytest.mark.skipif(shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
-                    reason="OpenFOAM's interFoam is not on PATH")
+@requires_openfoam
 def test_vs_error_runs_vof_beside_mps_with_the_same_scores(tmp_path):
     from comparisons.speed_error import vs_error
     # --jobs 2 changes when the runs run, not what they compute: the MPS solver and a

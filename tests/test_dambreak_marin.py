@@ -24,8 +24,6 @@ Zhou et al., incident flow (docs/findings.md has every scheme and the later phas
 | MPS mlparticle-sjtu 10 mm | 28.8 | 0.0195, -1.1 % | 0.0221, +9.2 % | -41.3 %, +27.8 % |
 | interFoam 20 mm | 7.5 | 0.0184, +3.4 % | 0.0242, +10.9 % | -46.3 %, -35.8 % |
 """
-import os
-import shutil
 
 import pytest
 
@@ -34,6 +32,8 @@ from mps.runner import run_case
 from reference.experiments import load_experiment
 from slosh.case import load_case
 from slosh.results import load_run
+
+from optional import skip_without_openfoam
 
 CASE = "dambreak-zhou-1999"
 SPACING = 0.02
@@ -73,8 +73,7 @@ def mps_run(tmp_path_factory):
 def vof_run(tmp_path_factory):
     """interFoam on the same case, cells of the MPS spacing.  Skipped where interFoam is
     absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into a failure."""
-    if shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"):
-        pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+    skip_without_openfoam()
     from comparisons.openfoam.runner import run_case as run_vof  # noqa: PLC0415
     case = load_case(CASE, [f"vof.cell_size={SPACING}", f"run.duration={DURATION}", "run.frame_interval=0"])
     out = tmp_path_factory.mktemp("zhou-vof")

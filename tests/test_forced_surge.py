@@ -24,8 +24,6 @@ Tolerances, for the response at the forcing period:
   methods (stabilised MPS's free sloshing decays in 18 s, zeta = 0.8 %: 3 degrees);
 - the free period 3 %: the free-sloshing check's tolerance (issue 2).
 """
-import os
-import shutil
 
 import numpy as np
 import pytest
@@ -34,6 +32,8 @@ from comparisons.metrics import forced_and_free, harmonic_error
 from reference.linear import run_case as run_linear
 from slosh.case import load_case
 from slosh.results import load_run
+
+from optional import openfoam_expected
 
 CASE = load_case("forced-surge")
 T = CASE.motion.period
@@ -48,10 +48,6 @@ def linear(tmp_path_factory):
     out = tmp_path_factory.mktemp("linear")
     run_linear(CASE, out)
     return load_run(out)
-
-
-def has_openfoam() -> bool:
-    return shutil.which("interFoam") is not None or bool(os.environ.get("SLOSH_REQUIRE_OPENFOAM"))
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +66,7 @@ def runs(tmp_path_factory):
     def mps():
         run_mps(load_case("forced-surge", overrides={"mps.scheme": "stabilised"}), mps_out)
         return load_run(mps_out)
-    if not has_openfoam():
+    if not openfoam_expected():
         return {"mps": mps(), "vof": None}
     (vof_run,), mps_run = run_beside([vof], mps)
     return {"mps": mps_run, "vof": vof_run}

@@ -20,6 +20,8 @@ from reference.experiments import load_experiment
 from slosh.case import load_case
 from slosh.results import load_run
 
+from optional import skip_without_openfoam
+
 RHO, G = 1000.0, 9.81
 SCHEMES = ["mlparticle-sjtu", "stabilised", "consistent"]
 
@@ -229,10 +231,7 @@ def vof_surge_front(tmp_path_factory):
     """interFoam's surge front of the same column at the same resolution (cells of a/20),
     from its alpha = 0.5 interfaces every 10 ms: (t sqrt(2g/a), z/a).  Skipped where
     interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into a failure."""
-    import os  # noqa: PLC0415
-    import shutil  # noqa: PLC0415
-    if shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"):
-        pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+    skip_without_openfoam()
     from comparisons.frames import surge_front_history  # noqa: PLC0415
     from comparisons.openfoam.runner import run_case as run_vof  # noqa: PLC0415
     base = load_case("dambreak-martin-moyce")

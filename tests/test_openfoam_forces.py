@@ -7,7 +7,6 @@ its contents computed from the written fields.
 import math
 import os
 import re
-import shutil
 
 import numpy as np
 import pytest
@@ -22,12 +21,8 @@ from slosh.case import case_from_dict, load_case
 from slosh.motion import TankMotion
 from slosh.results import FORCES, force_columns, load_run
 
+from optional import requires_openfoam
 from shared_cases import baffled_spheric_roof
-
-# skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
-requires_openfoam = pytest.mark.skipif(
-    shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
-    reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
 
 
 def baffled_case(**sets):

@@ -1,8 +1,6 @@
 """The generated OpenFOAM case: safe dictionaries, mesh layout, probe placement, motion
 choice (pure Python), and -- with OpenFOAM -- every shipped case's mesh passing checkMesh."""
 import math
-import os
-import shutil
 import tomllib
 
 import numpy as np
@@ -17,10 +15,7 @@ from comparisons.openfoam.sampling import plan_sampling
 from slosh.case import CASES_DIR, case_from_dict, list_cases, load_case
 from slosh.errors import CaseError, MissingDependency
 
-# skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
-requires_openfoam = pytest.mark.skipif(
-    shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
-    reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+from optional import requires_openfoam
 
 
 def baffled_case(thin=0.0, thick=0.03, **vof):

@@ -5,8 +5,6 @@ in 3.7 ms steps -- not a divisor of the motion table's interval, so tabulated mo
 are checked between table rows -- and every mesh point is compared with
 TankMotion.to_inertial of its initial position.
 """
-import os
-import shutil
 import tomllib
 
 import numpy as np
@@ -16,10 +14,9 @@ from comparisons.openfoam.checks import move_mesh, wall_motion_error
 from comparisons.openfoam.motion import representation
 from slosh.case import CASES_DIR, case_from_dict
 
-# skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
-pytestmark = [pytest.mark.openfoam,
-              pytest.mark.skipif(shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
-                                 reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")]
+from optional import requires_openfoam
+
+pytestmark = [pytest.mark.openfoam, requires_openfoam]
 
 STEPS = [27, 95, 162, 257]          # t = 0.0999, 0.3515, 0.5994, 0.9509 s
 

@@ -5,8 +5,6 @@ thin-2D-mesh instability of OpenFOAM v1912 (issue 4) at the real resolution.
 """
 import json
 import math
-import os
-import shutil
 
 import numpy as np
 import pytest
@@ -19,12 +17,10 @@ from slosh.cli import main
 from slosh.errors import NumericalFailure
 from slosh.results import load_run
 
+from optional import requires_openfoam
 from shared_cases import baffled_spheric_roof
 
-# skipped only where interFoam is absent; SLOSH_REQUIRE_OPENFOAM=1 (CI) turns that into failures
-pytestmark = [pytest.mark.openfoam,
-              pytest.mark.skipif(shutil.which("interFoam") is None and not os.environ.get("SLOSH_REQUIRE_OPENFOAM"),
-                                 reason="OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")]
+pytestmark = [pytest.mark.openfoam, requires_openfoam]
 
 
 def check_files(run_dir, case, duration):

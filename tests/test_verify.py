@@ -24,6 +24,8 @@ from slosh.errors import SloshError
 from slosh.motion import TankMotion
 from slosh.results import write_json, write_table
 
+from optional import requires_openfoam
+
 CASE = "spheric10-lateral-water"
 SETTINGS = ["--set", "run.duration=3.0", "--set", "run.frame_interval=0.5"]
 IMPACT = (2.3749, 3683.358623)  # the experiment's first impact (time s, Pa)
@@ -92,8 +94,10 @@ FAKES = {"mps": fake_method("mps", 0.9, 0.01, 40.0), "vof": fake_method("vof", 1
 
 @pytest.fixture
 def fake_methods(monkeypatch):
+    """The stand-in methods, and interFoam taken as present: the stand-ins do not run it."""
     calls.clear()
     monkeypatch.setattr(cli, "load_method", lambda name: FAKES[name])
+    monkeypatch.setattr(verify, "interfoam_on_path", lambda: True)
 
 
 def test_verify_runs_scores_and_reports_then_reuses(tmp_path, fake_methods, capsys):
@@ -201,7 +205,7 @@ def test_run_beside_orders_results_and_raises_a_background_failure_after_the_for
 
 
 def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, monkeypatch, capsys):
-    monkeypatch.setattr(verify.shutil, "which", lambda program: None)
+    monkeypatch.setattr(verify, "interfoam_on_path", lambda: False)
     out = tmp_path / "v"
     assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--no-pyvista"]) == 0
     assert calls == ["mps"]
@@ -289,7 +293,7 @@ def test_verify_with_the_real_mps_solver(tmp_path):
 
 
 @pytest.mark.openfoam
-@pytest.mark.skipif(shutil.which("interFoam") is None, reason="OpenFOAM's interFoam is not on PATH")
+@requires_openfoam
 def test_verify_with_the_real_mps_and_vof_methods(tmp_path):
     pytest.importorskip("mps.runner")
     pytest.importorskip("comparisons.openfoam.runner")
