@@ -209,8 +209,10 @@ class MpsConfig:
 class VofConfig:
     """OpenFOAM interFoam settings (``comparisons.openfoam``).
 
-    ``cell_size`` (default: ``mps.spacing``) is the largest cell; ``grading > 1``
-    shrinks cells toward the walls to ``cell_size / grading``.  ``empty_thickness``
+    ``cell_size`` (default: ``mps.spacing``) is the cell size asked for: an ungraded
+    mesh's cells are square (cubes in 3D), of one size from cell_size / 1.2 to 1.02 cell_size
+    (``comparisons.openfoam.mesh.common_cell``); ``grading > 1`` makes it the largest
+    cell and shrinks cells toward the walls to ``cell_size / grading``.  ``empty_thickness``
     is the thickness of 2D meshes in the empty direction: keep 1 m, interFoam v1912
     diverges on millimetre-thick 2D meshes.  ``min_dt``: a time step below it is a
     collapse and stops the run.  ``n_correctors``, ``n_outer_correctors``,

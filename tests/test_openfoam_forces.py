@@ -14,6 +14,7 @@ import pytest
 from comparisons.openfoam import tools
 from comparisons.openfoam.dictionaries import forces_origin
 from comparisons.openfoam.foamdict import read_field_values
+from comparisons.openfoam.mesh import plan_mesh
 from comparisons.openfoam.runner import build_mesh, run_case
 from comparisons.openfoam.sampling import force_table
 from comparisons.openfoam.writer import write_case
@@ -251,6 +252,51 @@ def test_surging_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
         # Fx swing (8 N) and 4e-4 of the weight (473 N), 0.2 N m is 1 % of Mz (18 N m)
         for name, value in expect.items():
             assert run.forces[name][k] == pytest.approx(value, abs=0.2), (t, name, value)
+
+
+@requires_openfoam
+@pytest.mark.openfoam
+def test_rolling_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
+    """thesis-roll-2d (0.174 rad) at 25 mm for 0.3 s: over each 50 ms between written
+    fields the mean wall force equals the contents' momentum balance, integrated so
+    that no derivative is taken, int F dt = -M g (tb - ta) - (P(tb) - P(ta)).
+
+    The mesh planner makes the cells square (:func:`mesh.common_cell`: 2.0 m / 83 and
+    0.12 m / 5, 24.1 x 24 mm); rounded per axis they were 25 x 24 mm, and the vertical
+    force read 0.17-0.54 % of the weight heavier than the balance over 0.1-0.3 s (0.70 %
+    at 0.4 s; 1.46 % at 12.5 x 12 mm), which this test's 0.1 % would fail.  Measured
+    2026-12-25 on the square cells: 0.010-0.060 % (Fy), 0.07-0.11 N (Fx, whose swing is
+    100 N).  0.1 % of the weight is 0.47 N; Fx is held to 0.2 N.  The first window is
+    left out: the roll starts at its largest angular velocity (no ramp), an impulse in
+    the first step, and the first force row is at the end of that step."""
+    case = load_case("thesis-roll-2d", ["run.duration=0.3", "vof.cell_size=0.025", "run.checkpoint_interval=0.05",
+                                        "run.probe_interval=0", "run.frame_interval=0"])
+    sizes = np.concatenate([plan_mesh(case).x.sizes(), plan_mesh(case).y.sizes()])
+    assert sizes.max() / sizes.min() < 1.01
+    run_case(case, tmp_path)
+    run = load_run(tmp_path)
+    foam = tmp_path / "openfoam"
+    tools.run_tool("postProcess", foam, ["-func", "writeCellVolumes", "-time", "0"], log_name="writeCellVolumes")
+    volume = read_field_values(foam / "0" / "V")
+    scale = case.tank.width / case.vof.empty_thickness
+    g = case.liquid.gravity
+
+    def state(t):
+        alpha = read_field_values(foam / f"{t:g}" / "alpha.water")
+        U = read_field_values(foam / f"{t:g}" / "U")
+        m = (case.liquid.density * alpha + case.vof.air_density * (1 - alpha)) * volume * scale
+        return m.sum(), m @ U[:, :2]
+
+    weight = state(0.05)[0] * g
+    for ta in (0.05, 0.1, 0.15, 0.2, 0.25):
+        tb = round(ta + 0.05, 2)
+        (ma, Pa), (mb, Pb) = state(ta), state(tb)
+        inside = (run.force_t >= ta - 1e-9) & (run.force_t <= tb + 1e-9)
+        assert run.force_t[inside][0] == pytest.approx(ta, abs=1e-9) and run.force_t[inside][-1] == pytest.approx(tb, abs=1e-9)
+        wall = [np.trapezoid(run.forces[n][inside], run.force_t[inside]) / 0.05 for n in ("Fx", "Fy")]
+        balance = [-(Pb[0] - Pa[0]) / 0.05, -0.5 * (ma + mb) * g - (Pb[1] - Pa[1]) / 0.05]
+        assert wall[0] == pytest.approx(balance[0], abs=0.2), (ta, "Fx", wall[0], balance[0])
+        assert wall[1] == pytest.approx(balance[1], abs=1e-3 * weight), (ta, "Fy", wall[1], balance[1])
 
 
 @requires_openfoam

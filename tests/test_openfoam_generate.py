@@ -8,7 +8,7 @@ import pytest
 
 from comparisons.openfoam import foamdict
 from comparisons.openfoam.checks import check_mesh
-from comparisons.openfoam.mesh import cell_size, plan_mesh
+from comparisons.openfoam.mesh import COMMON_CELL_JUMP, COMMON_CELL_RANGE, cell_size, common_cell, plan_mesh
 from comparisons.openfoam.motion import euler_xyz, representation
 from comparisons.openfoam.runner import run_case
 from comparisons.openfoam.sampling import plan_sampling
@@ -93,6 +93,45 @@ def test_grading_shrinks_wall_cells_by_the_ratio():
     assert dx[-1] / dx[0] == pytest.approx(1.0) and max(dx) / dx[0] == pytest.approx(4.0, rel=1e-9)
     assert max(dx) == pytest.approx(0.01, rel=0.15)
     assert mesh.x.nodes[-1] == pytest.approx(0.4) and mesh.y.nodes[-1] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("name", list_cases())
+def test_cells_are_square_within_the_planner_tolerance(name):
+    """Every shipped case's mesh at its default cell size: one cell size on every axis
+    (square cells in 2D, cubes in 3D; why: mesh.common_cell), within
+    COMMON_CELL_RANGE of the requested size, and no segment's cells more than
+    COMMON_CELL_JUMP (1 %) from it, so no two cells differ by more than 2 %.  The 3D
+    dam break against a box has no such size between 25 and 30.6 mm (its box, 0.16 x
+    0.161 x 0.4 m, cuts the axes into eleven segments), so each segment is rounded to
+    the requested 30 mm: its cells differ by up to 8.0 %."""
+    case = load_case(name)
+    mesh = plan_mesh(case)
+    cell = cell_size(case)
+    axes = [mesh.x, mesh.y] + ([mesh.z] if case.dimension == 3 else [])
+    sizes = np.concatenate([a.sizes() for a in axes])
+    lo, hi = COMMON_CELL_RANGE
+    spread = sizes.max() / sizes.min()
+    if name == "dambreak-kleefsman-2005":
+        # each segment rounded to 30 mm: 29.8-32.2 mm
+        assert spread < 1.081 and sizes.max() < 1.08 * cell
+    else:
+        assert lo * cell * (1 - COMMON_CELL_JUMP) <= sizes.min() and sizes.max() <= hi * cell * (1 + COMMON_CELL_JUMP)
+        assert spread <= math.exp(2 * COMMON_CELL_JUMP)
+
+
+def test_common_cell_prefers_the_requested_size_then_one_that_divides_every_segment():
+    # one segment: its own length over the nearest whole count, as before
+    assert common_cell([0.9], 0.005) == pytest.approx(0.005)
+    # thesis-roll-2d at 25 mm: 2.0, 0.12 (liquid) and 0.48 m; 25 mm leaves 0.12 m as
+    # 4.8 cells (24 mm, 4 % off); 2.0 m / 83 = 24.1 mm splits all three within 0.4 %
+    # (0.12 / 5 and 0.48 / 20 = 24 mm) and is the nearest such size to 25 mm
+    h = common_cell([2.0, 0.12, 0.48], 0.025)
+    assert h == pytest.approx(2.0 / 83)
+    case = load_case("thesis-roll-2d", ["vof.cell_size=0.025"])
+    mesh = plan_mesh(case)
+    assert mesh.x.counts == [83] and mesh.y.counts == [5, 20]
+    # none within 1 % (a 30 mm plate beside 20 mm cells): the requested size itself
+    assert common_cell([0.3, 0.03, 0.035, 0.25], 0.02) == 0.02
 
 
 def test_2d_meshes_are_one_metre_thick():

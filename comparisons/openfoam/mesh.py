@@ -89,8 +89,9 @@ def _graded_fractions(n: int, ratio: float) -> np.ndarray:
     return (1.0 - q ** np.arange(n + 1)) / (1.0 - q ** n)
 
 
-def build_axis(length: float, hard: list[float], soft: list[float], cell: float, grading: float) -> Axis:
-    """Cut ``[0, length]`` at the breakpoints and choose cells per segment."""
+def axis_breaks(length: float, hard: list[float], soft: list[float], cell: float, grading: float) -> list[float]:
+    """The breakpoints that cut ``[0, length]`` into segments (hard: walls, baffles and
+    obstacles; soft: the fill level and a dam-break column's face)."""
     tol = MERGE * length
     breaks = sorted({0.0, length, *[min(max(b, 0.0), length) for b in hard]})
     breaks = _dedupe(breaks, tol)
@@ -100,20 +101,70 @@ def build_axis(length: float, hard: list[float], soft: list[float], cell: float,
             breaks = sorted(breaks + [s])
     if grading > 1.0 and len(breaks) == 2:
         breaks = [0.0, length / 2, length]          # one segment touching both walls: grade each half
+    return breaks
+
+
+def build_axis(length: float, hard: list[float], soft: list[float], cell: float, grading: float,
+               step: float | None = None) -> Axis:
+    """Cut ``[0, length]`` at the breakpoints and choose cells per segment: ``step`` long
+    (default: :func:`common_cell` of this axis alone), or graded towards the walls."""
+    breaks = axis_breaks(length, hard, soft, cell, grading)
+    segments = np.diff(breaks)
+    if step is None:
+        step = cell if grading > 1.0 else common_cell(segments, cell)
     counts, gradings = [], []
     last = len(breaks) - 2
-    for k in range(len(breaks) - 1):
-        seg = breaks[k + 1] - breaks[k]
+    for k, seg in enumerate(segments):
         to_wall = grading > 1.0 and k in (0, last)
         if to_wall:
             mean = cell * (1 - 1 / grading) / math.log(grading)
             n = max(1, round(seg / mean))
             g = grading if k == 0 else 1.0 / grading      # small cells at the wall
         else:
-            n, g = max(1, round(seg / cell)), 1.0
+            n, g = max(1, round(seg / step)), 1.0
         counts.append(int(n))
         gradings.append(g if n > 1 else 1.0)
     return Axis(breaks, counts, gradings)
+
+
+# common_cell: the sizes it may choose, as factors of the requested cell size (from 1 / 1.2
+# to 1.02), and the departure of a segment's cells from it that it accepts (log ratio)
+COMMON_CELL_RANGE = (1 / 1.2, 1.02)
+COMMON_CELL_JUMP = 0.01
+
+
+def common_cell(segments, cell: float) -> float:
+    """The cell size, near ``cell``, that splits every segment (of every axis, in
+    :func:`plan_mesh`) into cells of nearly one size: square cells in 2D, cubes in 3D.
+
+    Rounding each segment's cell count on its own left cells of other sizes and shapes:
+    thesis-roll-2d at 25 mm cells had 2.0 m / 80 = 25 mm across and 0.12 m / 5 = 24 mm
+    up the liquid.  On cells that are not square interFoam's wall force in a rolling
+    tank departs from its contents' momentum, whose balance does not move with the mesh:
+    in thesis-roll-2d (0.174 rad) the vertical force, over 50 ms windows, read 0.70 % of
+    the weight heavier at 25 x 24 mm cells and 1.46 % at 12.5 x 12 mm, 1.3-1.9 % lighter
+    where the cells were taller than wide by 3-20 %, growing as the square of the roll
+    amplitude; at 25, 20 and 10 mm square cells within 0.02 % (after the first 50 ms);
+    in surge it agrees on any cell shape (docs/findings.md, 2026-12-25).
+
+    The candidates are each segment's length over a whole number of cells within
+    ``COMMON_CELL_RANGE`` of ``cell``.  Of those whose largest departure (a segment's
+    cells against the candidate, as a log ratio) is within ``COMMON_CELL_JUMP``, the
+    nearest to ``cell`` is chosen; where none is (many short segments: baffles, a box),
+    ``cell`` itself, each segment's count rounded to it.  Segments shorter than a cell
+    (one cell whatever the size) are not counted."""
+    lo, hi = cell * COMMON_CELL_RANGE[0], cell * COMMON_CELL_RANGE[1]
+    long = [s for s in segments if s >= cell]
+    if not long:
+        return cell
+    candidates = set()
+    for s in long:
+        candidates.update(s / n for n in range(max(1, math.floor(s / hi)), math.ceil(s / lo) + 1) if lo <= s / n <= hi)
+
+    def jump(h):
+        return max(abs(math.log(s / max(1, round(s / h)) / h)) for s in long)
+    near = [h for h in candidates if jump(h) <= COMMON_CELL_JUMP]
+    return min(near, key=lambda h: abs(math.log(h / cell))) if near else cell
 
 
 def _dedupe(values: list[float], tol: float) -> list[float]:
@@ -201,12 +252,15 @@ def plan_mesh(case) -> TankMesh:
     soft_x, soft_y = [], [case.depth]
     if case.liquid.column is not None:
         soft_x.append(case.liquid.column.width)
-    x = build_axis(tank.length, hx, soft_x, cell, vof.grading)
-    y = build_axis(tank.height, hy, soft_y, cell, vof.grading)
-    if case.dimension == 2:
-        z = Axis([0.0, vof.empty_thickness], [1], [1.0])
-    else:
-        z = build_axis(tank.width, hz, [], cell, vof.grading)
+    # one cell size for every axis: square (cubic) cells wherever the mesh is not graded
+    specs = [(tank.length, hx, soft_x), (tank.height, hy, soft_y)]
+    if case.dimension == 3:
+        specs.append((tank.width, hz, []))
+    step = cell
+    if vof.grading <= 1.0:
+        step = common_cell(np.concatenate([np.diff(axis_breaks(*spec, cell, vof.grading)) for spec in specs]), cell)
+    x, y, *rest = [build_axis(*spec, cell, vof.grading, step) for spec in specs]
+    z = rest[0] if rest else Axis([0.0, vof.empty_thickness], [1], [1.0])
     z_span = (z.breaks[0], z.breaks[-1])
     obstacles = [tuple(zip(*(b if len(b) == 3 else b + (z_span,)))) for b in boxes]
     mesh = TankMesh(x, y, z, case.dimension, Baffles(solid, thin), [], obstacles)
