@@ -203,6 +203,14 @@ def test_tank_at_rest_carries_the_weight_of_water_and_air(tmp_path):
     assert np.abs(Mz).max() < 1e-3 * weight * L
 
 
+def cell_masses_and_velocities(case, foam, t, volume):
+    """Each cell's mass of water and air and its velocity at written time ``t``
+    (``volume``: the cells' volumes scaled to the tank)."""
+    alpha = read_field_values(foam / f"{t:g}" / "alpha.water")
+    U = read_field_values(foam / f"{t:g}" / "U")
+    return (case.liquid.density * alpha + case.vof.air_density * (1 - alpha)) * volume, U
+
+
 @requires_openfoam
 @pytest.mark.openfoam
 def test_surging_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
@@ -231,9 +239,7 @@ def test_surging_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
     g, motion = case.liquid.gravity, TankMotion(case)
 
     def state(t):
-        alpha = read_field_values(foam / f"{t:g}" / "alpha.water")
-        U = read_field_values(foam / f"{t:g}" / "U")
-        m = (case.liquid.density * alpha + case.vof.air_density * (1 - alpha)) * volume * scale
+        m, U = cell_masses_and_velocities(case, foam, t, volume * scale)
         P = m @ U[:, :2]
         L = np.sum(m * (lever[:, 0] * U[:, 1] - lever[:, 1] * U[:, 0]))
         return m, P, L
@@ -282,9 +288,7 @@ def test_rolling_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
     g = case.liquid.gravity
 
     def state(t):
-        alpha = read_field_values(foam / f"{t:g}" / "alpha.water")
-        U = read_field_values(foam / f"{t:g}" / "U")
-        m = (case.liquid.density * alpha + case.vof.air_density * (1 - alpha)) * volume * scale
+        m, U = cell_masses_and_velocities(case, foam, t, volume * scale)
         return m.sum(), m @ U[:, :2]
 
     weight = state(0.05)[0] * g
@@ -293,7 +297,8 @@ def test_rolling_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
         (ma, Pa), (mb, Pb) = state(ta), state(tb)
         inside = (run.force_t >= ta - 1e-9) & (run.force_t <= tb + 1e-9)
         assert run.force_t[inside][0] == pytest.approx(ta, abs=1e-9) and run.force_t[inside][-1] == pytest.approx(tb, abs=1e-9)
-        wall = [np.trapezoid(run.forces[n][inside], run.force_t[inside]) / 0.05 for n in ("Fx", "Fy")]
+        dt = np.diff(run.force_t[inside])
+        wall = [np.sum(0.5 * (run.forces[n][inside][1:] + run.forces[n][inside][:-1]) * dt) / 0.05 for n in ("Fx", "Fy")]
         balance = [-(Pb[0] - Pa[0]) / 0.05, -0.5 * (ma + mb) * g - (Pb[1] - Pa[1]) / 0.05]
         assert wall[0] == pytest.approx(balance[0], abs=0.2), (ta, "Fx", wall[0], balance[0])
         assert wall[1] == pytest.approx(balance[1], abs=1e-3 * weight), (ta, "Fy", wall[1], balance[1])
