@@ -144,8 +144,12 @@ def resolution(run: RunResult) -> dict:
     if run.method == "mps":
         out["spacing_m"] = case.get("mps", {}).get("spacing")
     elif run.method == "vof":
+        # the mesh's largest cell as planned (its cells are near, not at, the size asked
+        # for: comparisons.openfoam.mesh.common_cell), else the size asked for
+        planned = (m.get("openfoam") or {}).get("cell_size") or {}
         vof = case.get("vof", {})
-        out["cell_size_m"] = vof.get("cell_size") or m.get("cell_size") or case.get("mps", {}).get("spacing")
+        out["cell_size_m"] = (planned.get("max") or vof.get("cell_size") or m.get("cell_size")
+                              or case.get("mps", {}).get("spacing"))
     stated = {**m.get("resolution", {}), **m} if isinstance(m.get("resolution"), dict) else m
     for key in ("particles", "n_particles", "cells", "n_cells", "modes", "n_modes"):
         value = stated.get(key)

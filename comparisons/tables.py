@@ -53,7 +53,7 @@ def _resolution(res: dict) -> str:
     parts = []
     for key, value in res.items():
         if key.endswith("_m") and value:
-            parts.append(f"{key[:-2].replace('_', ' ')} {1000 * value:g} mm")
+            parts.append(f"{key[:-2].replace('_', ' ')} {1000 * value:.3g} mm")
         elif isinstance(value, dict):
             parts.append(f"{key} " + "/".join(fmt(v) for v in value.values()))
         elif value is not None:
