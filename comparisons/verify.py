@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ from slosh.progress import make_progress
 from slosh.results import MANIFEST, write_json
 
 from . import beside, compare, report, tables
+from .openfoam import tools
 
 log = logging.getLogger("slosh.verify")
 
@@ -89,14 +89,10 @@ def add_arguments(parser) -> None:
 
 
 # --------------------------------------------------------------------------- support
-def interfoam_on_path() -> bool:
-    return shutil.which("interFoam") is not None
-
-
 def support(case, method: str) -> tuple[bool, str]:
     """Whether ``method`` applies to ``case`` here, and why (not)."""
     if method == "vof":
-        if not interfoam_on_path():
+        if not tools.available():
             return False, "skipped: OpenFOAM's interFoam is not on PATH (Debian: apt-get install -y openfoam)"
         return True, "OpenFOAM interFoam"
     if method == "linear":

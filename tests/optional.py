@@ -5,16 +5,17 @@ A test that runs interFoam is skipped only where it is absent from PATH; with
 without OpenFOAM fails those tests instead of skipping them.  Imported by name: pytest
 puts this directory on sys.path."""
 import os
-import shutil
 
 import pytest
+
+from comparisons.openfoam.tools import available
 
 REASON = "OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)"
 
 
 def openfoam_expected() -> bool:
     """True where the OpenFOAM tests must run: interFoam is on PATH, or CI requires it."""
-    return shutil.which("interFoam") is not None or bool(os.environ.get("SLOSH_REQUIRE_OPENFOAM"))
+    return available() or bool(os.environ.get("SLOSH_REQUIRE_OPENFOAM"))
 
 
 requires_openfoam = pytest.mark.skipif(not openfoam_expected(), reason=REASON)

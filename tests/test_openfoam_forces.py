@@ -277,7 +277,8 @@ def test_rolling_tank_forces_follow_the_momentum_of_its_contents(tmp_path):
     the first step, and the first force row is at the end of that step."""
     case = load_case("thesis-roll-2d", ["run.duration=0.3", "vof.cell_size=0.025", "run.checkpoint_interval=0.05",
                                         "run.probe_interval=0", "run.frame_interval=0"])
-    sizes = np.concatenate([plan_mesh(case).x.sizes(), plan_mesh(case).y.sizes()])
+    mesh = plan_mesh(case)
+    sizes = np.concatenate([mesh.x.sizes(), mesh.y.sizes()])
     assert sizes.max() / sizes.min() < 1.01
     run_case(case, tmp_path)
     run = load_run(tmp_path)

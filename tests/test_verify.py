@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from comparisons import verify
+from comparisons.openfoam import tools
 from slosh import cli
 from slosh.errors import SloshError
 from slosh.motion import TankMotion
@@ -97,7 +98,7 @@ def fake_methods(monkeypatch):
     """The stand-in methods, and interFoam taken as present: the stand-ins do not run it."""
     calls.clear()
     monkeypatch.setattr(cli, "load_method", lambda name: FAKES[name])
-    monkeypatch.setattr(verify, "interfoam_on_path", lambda: True)
+    monkeypatch.setattr(tools, "available", lambda: True)
 
 
 def test_verify_runs_scores_and_reports_then_reuses(tmp_path, fake_methods, capsys):
@@ -205,7 +206,7 @@ def test_run_beside_orders_results_and_raises_a_background_failure_after_the_for
 
 
 def test_verify_without_openfoam_says_so_and_continues(tmp_path, fake_methods, monkeypatch, capsys):
-    monkeypatch.setattr(verify, "interfoam_on_path", lambda: False)
+    monkeypatch.setattr(tools, "available", lambda: False)
     out = tmp_path / "v"
     assert cli.main(["verify", CASE, "--out", str(out), *SETTINGS, "--no-pyvista"]) == 0
     assert calls == ["mps"]

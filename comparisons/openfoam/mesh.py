@@ -104,14 +104,10 @@ def axis_breaks(length: float, hard: list[float], soft: list[float], cell: float
     return breaks
 
 
-def build_axis(length: float, hard: list[float], soft: list[float], cell: float, grading: float,
-               step: float | None = None) -> Axis:
-    """Cut ``[0, length]`` at the breakpoints and choose cells per segment: ``step`` long
-    (default: :func:`common_cell` of this axis alone), or graded towards the walls."""
-    breaks = axis_breaks(length, hard, soft, cell, grading)
+def build_axis(breaks: list[float], cell: float, grading: float, step: float) -> Axis:
+    """The cells of each segment between ``breaks`` (:func:`axis_breaks`): ``step`` long,
+    or, with ``grading > 1``, the wall segments graded from ``cell`` towards the walls."""
     segments = np.diff(breaks)
-    if step is None:
-        step = cell if grading > 1.0 else common_cell(segments, cell)
     counts, gradings = [], []
     last = len(breaks) - 2
     for k, seg in enumerate(segments):
@@ -256,10 +252,9 @@ def plan_mesh(case) -> TankMesh:
     specs = [(tank.length, hx, soft_x), (tank.height, hy, soft_y)]
     if case.dimension == 3:
         specs.append((tank.width, hz, []))
-    step = cell
-    if vof.grading <= 1.0:
-        step = common_cell(np.concatenate([np.diff(axis_breaks(*spec, cell, vof.grading)) for spec in specs]), cell)
-    x, y, *rest = [build_axis(*spec, cell, vof.grading, step) for spec in specs]
+    breaks = [axis_breaks(*spec, cell, vof.grading) for spec in specs]
+    step = cell if vof.grading > 1.0 else common_cell(np.concatenate([np.diff(b) for b in breaks]), cell)
+    x, y, *rest = [build_axis(b, cell, vof.grading, step) for b in breaks]
     z = rest[0] if rest else Axis([0.0, vof.empty_thickness], [1], [1.0])
     z_span = (z.breaks[0], z.breaks[-1])
     obstacles = [tuple(zip(*(b if len(b) == 3 else b + (z_span,)))) for b in boxes]
