@@ -33,7 +33,7 @@ from reference.linear import run_case as run_linear
 from slosh.case import load_case
 from slosh.results import load_run
 
-from optional import openfoam_expected
+from optional import openfoam_expected, skip_without_openfoam
 
 CASE = load_case("forced-surge")
 T = CASE.motion.period
@@ -79,8 +79,7 @@ def mps(runs):
 
 @pytest.fixture(scope="module")
 def vof(runs):
-    if runs["vof"] is None:
-        pytest.skip("OpenFOAM's interFoam is not on PATH (apt-get install -y openfoam)")
+    skip_without_openfoam()     # runs["vof"] is None exactly then
     return runs["vof"]
 
 
