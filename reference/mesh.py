@@ -5,29 +5,33 @@ The liquid region of a section is
     Omega = {0 < x < L, 0 < y < h}  minus the chamfer triangles  minus the baffles,
 
 in the tank frame (``x`` from the left wall, ``y`` up from the bottom, ``h`` the
-still-water depth).  Baffles are thin plates of zero thickness: a *slit* in the
+still-water depth).  A baffle of zero thickness is a thin plate: a *slit* in the
 mesh.  The nodes on a slit are duplicated (one copy per side), so the two faces of
 the plate are separate boundaries carrying ``d phi / dn = 0`` and the potential may
-jump across the plate.  A horizontal plate lying exactly on the still-water level is
-a *lid*: the surface under it is a wall, not free surface.
+jump across the plate.  A horizontal plate of zero thickness lying exactly on the
+still-water level is a *lid*: the surface under it is a wall, not free surface.  A
+baffle with a thickness is a *block*: its rectangle (:func:`slosh.geometry.baffle_rectangle`)
+is cut out of the liquid, so the potential-flow section is the plate the MPS and VOF
+methods model (an MPS plate is at least six particle layers thick, ``mps.particles``).
 
 Construction (all boundaries are straight, so refinement never moves them):
 
-1. breakpoints in ``x`` and ``y``: walls, still-water level, baffle ends, chamfer
-   ends; closed under the chamfer lines (a breakpoint in ``x`` inside a chamfer's
+1. breakpoints in ``x`` and ``y``: walls, still-water level, baffle ends and block
+   faces, chamfer ends; closed under the chamfer lines (a breakpoint in ``x`` inside a chamfer's
    range adds the ``y`` where the chamfer line crosses it and vice versa), so that
    every chamfer line runs along cell diagonals of the tensor grid;
 2. every interval subdivided uniformly to the target size (intervals tied by a
    chamfer line share one count, so the diagonals survive), each cell split into
    two right triangles mirrored about the tank centre (a symmetric tank gets a
    symmetric mesh, so the parity of a mode is exact); cells cut by a chamfer keep
-   the triangle on the liquid side;
+   the triangle on the liquid side, cells inside a block are left out;
 3. slits: around each node on a slit the triangles are grouped into sectors that
    touch through non-slit edges; each sector gets its own copy of the node;
 4. grading: red-green-blue refinement (scikit-fem ``refined(marked)``) of the
    elements near every singular point, ``levels`` times, halving the size each time.
    A baffle tip is a re-entrant corner of angle ``2 pi`` where the potential behaves
    like ``r^(1/2)`` and the eigenvalue error of a uniform mesh is only ``O(h)``; a
+   block's corner in the liquid, of angle ``3 pi / 2``, gives ``r^(2/3)``; a
    chamfer corner of angle ``3 pi / 4`` gives ``r^(4/3)`` (Grisvard, *Elliptic
    problems in nonsmooth domains*, 1985).  The geometric grading restores the
    smooth-problem rate down to the finest ring.
@@ -45,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slosh.errors import CaseError
+from slosh.geometry import baffle_rectangle
 
 log = logging.getLogger(__name__)
 
@@ -83,15 +88,25 @@ class Section:
     slits: tuple[tuple[int, tuple[float, float, float, float]], ...] = ()  # (baffle, (x0, y0, x1, y1))
     lids: tuple[tuple[float, float], ...] = ()
     ignored: tuple[int, ...] = ()  # baffles wholly above the liquid
+    blocks: tuple[tuple[int, tuple[float, float, float, float]], ...] = ()  # (baffle, (x0, x1, y0, y1)) cut out
 
     @property
     def rectangular(self) -> bool:
-        return not (self.cuts or self.slits or self.lids)
+        return not (self.cuts or self.slits or self.lids or self.blocks)
+
+    def in_block(self, x, y, tol: float = 0.0):
+        """Whether points lie inside a block (by more than ``tol``)."""
+        x, y = np.asarray(x), np.asarray(y)
+        out = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        for _, (x0, x1, y0, y1) in self.blocks:
+            out |= (x > x0 + tol) & (x < x1 - tol) & (y > y0 + tol) & (y < y1 - tol)
+        return out
 
     def inside(self, x: float, y: float, tol: float) -> bool:
-        """Strictly inside the liquid (not on a wall, the surface or a chamfer)."""
+        """Strictly inside the liquid (not on a wall, the surface, a chamfer or a block's face)."""
         return (tol < x < self.length - tol and tol < y < self.depth - tol
-                and all(c.w(x, y) * min(c.a, c.b) > tol for c in self.cuts))
+                and all(c.w(x, y) * min(c.a, c.b) > tol for c in self.cuts)
+                and not any(x0 - tol <= x <= x1 + tol and y0 - tol <= y <= y1 + tol for _, (x0, x1, y0, y1) in self.blocks))
 
     def singular_points(self, tol: float) -> list[tuple[float, float, float]]:
         """``(x, y, mu)``: baffle tips inside the liquid (interior angle ``2 pi``,
@@ -100,6 +115,10 @@ class Section:
         pts = []
         for _, (x0, y0, x1, y1) in self.slits:
             pts += [(*p, 0.5) for p in ((x0, y0), (x1, y1)) if self.inside(*p, tol)]
+        for k, (x0, x1, y0, y1) in self.blocks:
+            others = dataclasses.replace(self, blocks=tuple(b for b in self.blocks if b[0] != k))
+            # a corner inside the liquid is re-entrant, 3 pi / 2; one on a wall or the surface is not
+            pts += [(x, y, 2.0 / 3.0) for x in (x0, x1) for y in (y0, y1) if others.inside(x, y, tol)]
         for c in self.cuts:
             slope = math.atan2(c.b, c.a)  # angle between the cut line and the horizontal
             for x, y in c.segment:
@@ -150,12 +169,16 @@ def liquid_section(tank, depth: float) -> Section:
                 if lo.b + hi.b > H - tol:
                     raise CaseError("tank.chamfers", [tank.chamfers[c.index].corner for c in (ci, cj)], "chamfers on the same wall "
                                     "overlap inside the liquid: their vertical legs must sum to less than the tank height")
-    slits, lids, ignored = [], [], []
+    slits, lids, ignored, blocks = [], [], [], []
     for k, b in enumerate(tank.baffles):
         _validate_baffle(f"tank.baffles[{k}]", b, tank)
         if b.thickness > 0:
-            log.info("baffle %d: thickness %g m ignored; the potential-flow model uses a zero-thickness plate",
-                     k, b.thickness)
+            x0, x1, y0, y1 = baffle_rectangle(b, tank)
+            if y0 >= h - tol:
+                ignored.append(k)
+            else:
+                blocks.append((k, (max(x0, 0.0), min(x1, L), max(y0, 0.0), min(y1, h))))
+            continue
         if b.orientation == "bottom":
             slits.append((k, (b.position, 0.0, b.position, min(b.size, h))))
         elif b.orientation == "roof":
@@ -169,7 +192,17 @@ def liquid_section(tank, depth: float) -> Section:
             lids.append((b.start, b.start + b.size))
         else:
             slits.append((k, (b.start, b.position, b.start + b.size, b.position)))
-    return Section(L, h, tuple(cuts), tuple(slits), tuple(lids), tuple(ignored))
+    for i, (ki, bi) in enumerate(blocks):
+        for kj, bj in blocks[i + 1:] + [(k, _slit_box(s)) for k, s in slits]:
+            if bi[0] < bj[1] - tol and bj[0] < bi[1] - tol and bi[2] < bj[3] - tol and bj[2] < bi[3] - tol:
+                raise CaseError("tank.baffles", [ki, kj], "baffles overlap inside the liquid: the potential-flow "
+                                "mesher needs them apart")
+    return Section(L, h, tuple(cuts), tuple(slits), tuple(lids), tuple(ignored), tuple(blocks))
+
+
+def _slit_box(slit) -> tuple[float, float, float, float]:
+    x0, y0, x1, y1 = slit
+    return (x0, x1, y0, y1)
 
 
 # --------------------------------------------------------------------------- 2D mesh
@@ -184,6 +217,8 @@ def _merge(values, tol):
 def _breakpoints(sec: Section, tol: float):
     X = {0.0, sec.length} | {v for _, s in sec.slits for v in (s[0], s[2])} | {v for lid in sec.lids for v in lid}
     Y = {0.0, sec.depth} | {v for _, s in sec.slits for v in (s[1], s[3])}
+    X |= {v for _, b in sec.blocks for v in b[:2]}
+    Y |= {v for _, b in sec.blocks for v in b[2:]}
     for c in sec.cuts:
         X |= {p[0] for p in c.segment}
         Y |= {p[1] for p in c.segment}
@@ -250,6 +285,8 @@ def _triangles(sec: Section, xs, ys, tol: float) -> np.ndarray:
             raise RuntimeError("a chamfer line crosses a cell off its diagonal")  # a bug, not a user error
         status[slash] = np.where(w10[slash] > 0, 2, 3)
         status[back] = np.where(w00[back] > 0, 4, 5)
+    if sec.blocks:
+        status[sec.in_block((xs[I] + xs[I + 1]) / 2, (ys[J] + ys[J + 1]) / 2)] = 1
     left = (xs[I] + xs[I + 1]) / 2 < sec.length / 2
     full = status == 0
     tris = [np.stack([v00, v10, v11], 1)[(full & left) | (status == 2)],
@@ -380,7 +417,7 @@ def check_connected(tank, depth: float) -> Section:
     """The section, after refusing baffles that split the liquid into separate parts."""
     sec = liquid_section(tank, depth)
     coarse = dict(resolution=1, levels=0, min_layers=1)
-    if sec.slits and n_components(build_2d(sec, **coarse)) > 1:
+    if (sec.slits or sec.blocks) and n_components(build_2d(sec, **coarse)) > 1:
         culprits = [k for k in range(len(tank.baffles)) if n_components(build_2d(liquid_section(
             dataclasses.replace(tank, baffles=tank.baffles[:k] + tank.baffles[k + 1:]), depth), **coarse)) == 1]
         key, value = "tank.baffles", [dataclasses.asdict(b) for b in tank.baffles]

@@ -179,23 +179,37 @@ def _label(odd: float) -> str:
     return "antisymmetric" if odd > 1 - PARITY_TOL else "symmetric" if odd < PARITY_TOL else "mixed"
 
 
-def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: int = 2,
-                  resolution: int | None = None, levels: int | None = None, layers: int | None = None,
-                  dimension: int | None = None, couplings: dict | None = None) -> ModeSet:
-    """The ``n`` lowest natural modes of ``tank`` at ``depth``.
+@dataclass
+class ModalBasis:
+    """The finite-element eigenproblem of a section, solved: what :func:`natural_modes`
+    reports from, and what the linear response of any section (:mod:`reference.section`)
+    superposes.  ``vec[:, k]`` is the potential of mode ``k + 1`` at every unknown of
+    ``basis``, normalised to ``int_Sigma0 phi^2 = 1``; ``lam`` its ``omega^2 / g``; ``M``
+    the free-surface mass matrix; ``dofs`` the unknowns on the free surface ``fs``."""
 
-    ``resolution``: base cells along the length (default 96 for a plain 2D rectangle,
-    64 for a graded 2D section, 16 in 3D);
-    ``levels``: grading refinements at baffle tips and chamfer corners; ``layers``:
-    cells across the width (3D); ``dimension``: 2 (the section) or 3 (the box, default
-    ``tank.dimension``); ``couplings``: ``{dof: pivot}`` for the excitation
-    coefficients to compute (``surge``, ``sway``, ``roll``, ``pitch``).
-    """
+    section: object
+    mesh: object
+    basis: object
+    K: object
+    M: object
+    fs: np.ndarray
+    dofs: np.ndarray
+    lam: np.ndarray
+    vec: np.ndarray
+    dimension: int
+    resolution: int
+    graded: bool
+    layers: int | None = None
+
+
+def modal_basis(tank, depth: float, n: int, order: int = 2, resolution: int | None = None,
+                levels: int | None = None, layers: int | None = None, dimension: int | None = None) -> ModalBasis:
+    """Mesh the liquid of ``tank`` at ``depth`` and solve for its ``n`` lowest sloshing
+    modes (the zero mode dropped); the arguments as for :func:`natural_modes`."""
     from scipy.sparse.linalg import LinearOperator, eigsh  # noqa: PLC0415
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
     from skfem import Basis, FacetBasis, asm  # noqa: PLC0415
     from skfem.models.poisson import laplace, mass  # noqa: PLC0415
-    start = time.perf_counter()
     if not isinstance(n, int) or n < 1:
         raise CaseError("n", n, "the number of modes must be an integer >= 1")
     dim = dimension or tank.dimension
@@ -204,6 +218,7 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
     res = resolution or DEFAULT_RESOLUTION["graded" if dim == 2 and graded else dim]
     lev = DEFAULT_LEVELS if levels is None else levels
     m2 = meshing.build_2d(sec, resolution=res, levels=lev, order=order)
+    nz = None
     if dim == 3:
         nz = layers or max(4, math.ceil(tank.width / (tank.length / res)))
         mesh = meshing.extrude(m2, tank.width, nz)
@@ -230,6 +245,27 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
         log.warning("the lowest eigenvalue %.3g is not the expected zero mode", lam[0])
     lam, vec = lam[1:], vec[:, 1:]
     vec = vec / np.sqrt(np.einsum("ij,ij->j", vec, M @ vec))
+    return ModalBasis(sec, mesh, basis, K, M, fs, dofs, lam, vec, dim, res, graded, nz)
+
+
+def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: int = 2,
+                  resolution: int | None = None, levels: int | None = None, layers: int | None = None,
+                  dimension: int | None = None, couplings: dict | None = None) -> ModeSet:
+    """The ``n`` lowest natural modes of ``tank`` at ``depth``.
+
+    ``resolution``: base cells along the length (default 96 for a plain 2D rectangle,
+    64 for a graded 2D section, 16 in 3D);
+    ``levels``: grading refinements at baffle tips and chamfer corners; ``layers``:
+    cells across the width (3D); ``dimension``: 2 (the section) or 3 (the box, default
+    ``tank.dimension``); ``couplings``: ``{dof: pivot}`` for the excitation
+    coefficients to compute (``surge``, ``sway``, ``roll``, ``pitch``).
+    """
+    start = time.perf_counter()
+    fem = modal_basis(tank, depth, n, order=order, resolution=resolution, levels=levels, layers=layers,
+                      dimension=dimension)
+    sec, mesh, basis, K, M, dofs, lam, vec = (fem.section, fem.mesh, fem.basis, fem.K, fem.M, fem.dofs,
+                                             fem.lam, fem.vec)
+    dim, res, graded = fem.dimension, fem.resolution, fem.graded
 
     # free-surface sample points, nudged toward the centroid of an element they belong to,
     # so that the two copies on the faces of a surface-piercing baffle stay apart when mirrored
@@ -284,10 +320,10 @@ def natural_modes(tank, depth: float, gravity: float = 9.81, n: int = 5, order: 
             "n_elements": int(mesh.t.shape[1]), "n_vertices": int(mesh.p.shape[1]),
             "n_dofs": int(basis.N), "n_free_surface_dofs": int(dofs.size),
             "h_min": float(h_all.min()), "h_max": float(h_all.max()),
-            "baffles_modelled": sorted({k for k, _ in sec.slits}), "baffles_above_liquid": list(sec.ignored),
+            "baffles_modelled": sorted({k for k, _ in sec.slits} | {k for k, _ in sec.blocks}), "baffles_above_liquid": list(sec.ignored),
             "chamfers_modelled": [c.index for c in sec.cuts], "rectangular": sec.rectangular}
     if dim == 3:
-        info["layers"] = nz
+        info["layers"] = fem.layers
     elapsed = time.perf_counter() - start
     log.info("%d modes, %s, %d dofs in %.2f s", n, info["element"], basis.N, elapsed)
     return ModeSet(modes, info, elapsed, norms)

@@ -628,11 +628,17 @@ def _validate_baffle(prefix: str, b: Baffle, tank: Tank) -> None:
             raise CaseError(f"{prefix}.position", b.position, f"x of a vertical baffle must lie in (0, {tank.length}) m")
         if b.size >= tank.height:
             raise CaseError(f"{prefix}.size", b.size, f"a vertical baffle must be shorter than the tank height {tank.height} m")
+        across = ("x", b.position, tank.length)
     else:
         if not 0 < b.position < tank.height:
             raise CaseError(f"{prefix}.position", b.position, f"y of a horizontal baffle must lie in (0, {tank.height}) m")
         if b.start < 0 or b.start + b.size > tank.length + 1e-12:
             raise CaseError(f"{prefix}.start", b.start, f"the plate [start, start + size] must lie in [0, {tank.length}] m")
+        across = ("y", b.position, tank.height)
+    axis, centre, extent = across
+    if centre - b.thickness / 2 < -1e-12 or centre + b.thickness / 2 > extent + 1e-12:
+        raise CaseError(f"{prefix}.thickness", b.thickness, f"the plate {axis} = {centre:g} +- thickness / 2 must lie "
+                        f"inside the tank, [0, {extent:g}] m")
 
 
 def _validate_obstacle(prefix: str, o: Obstacle, tank: Tank) -> None:

@@ -159,3 +159,12 @@ def test_probe_on_an_obstacle_face_is_accepted_and_inside_it_refused():
 def test_natural_period_of_a_tank_with_obstacles_is_refused():
     refused(["tank.obstacles=[{x=[0.40, 0.45], y=[0.0, 0.1]}]"], r"tank\.obstacles", r"give motion\.period",
             case="spheric10-roof-water")
+
+
+@pytest.mark.parametrize("baffle, allowed", [
+    ("{orientation='bottom', position=0.01, size=0.1, thickness=0.04}", r"x = 0\.01 \+- thickness / 2.*\[0, 0\.9\]"),
+    ("{orientation='horizontal', position=0.5, size=0.2, thickness=0.03}", r"y = 0\.5 \+- thickness / 2.*\[0, 0\.508\]"),
+])
+def test_baffle_thicker_than_the_room_beside_it(baffle, allowed):
+    # a plate's thickness reaching through the tank's wall: refused by its thickness
+    refused([f"tank.baffles=[{baffle}]"], r"tank\.baffles\[0\]\.thickness = 0\.0[34]", allowed)

@@ -99,6 +99,65 @@ def test_baffle_above_liquid_is_ignored():
     assert abs(ms.modes[0].omega / ms.modes[0].closed_form_omega - 1) < 1e-6
 
 
+@pytest.mark.parametrize("baffle, length, depth", [
+    (Baffle("bottom", 0.25, 0.05, thickness=0.5), 0.5, 0.15),   # a raised floor: the rectangle above it
+    (Baffle("bottom", 0.45, 0.3, thickness=0.1), 0.4, 0.2),     # a block through the surface at a wall
+])
+def test_thick_baffle_that_leaves_a_rectangle_gives_its_closed_form(baffle, length, depth):
+    """A baffle with a thickness is cut out of the liquid as its rectangle.  Where what
+    is left is a rectangle (the block is a raised floor, or a wall-side block through the
+    surface), the first three modes are Faltinsen's closed form of that rectangle.  1e-6:
+    the P2 bound on a smooth problem (measured at most 3.1e-7 and 7.4e-7, mode 3: the
+    block's faces move the mesh's breakpoints off the uniform grid)."""
+    tank = Tank(length=0.5, height=0.4, baffles=(baffle,))
+    ms = natural_modes(tank, 0.2, G, n=3)
+    exact = [w for w, _ in closed_form_omegas(length, depth, G, 3)]
+    for mode, w in zip(ms.modes, exact):
+        assert abs(mode.omega / w - 1) < 1e-6, (mode.n, mode.omega, w)
+    assert ms.mesh["baffles_modelled"] == [0] and not ms.mesh["rectangular"]
+
+
+def test_thick_baffle_tends_to_the_thin_plate():
+    """The free-sloshing-baffle plate (120 mm high at the centre of the 0.5 m tank, 0.2 m
+    deep) made thinner: the first period falls toward the zero-thickness plate's, and the
+    thickness matters.  Measured: 4.3, 1.75, 0.64 and 0.25 % longer than the plate's
+    0.9732 s at 30, 10, 3 and 1 mm.  The differences must stay positive (the block contains
+    the plate) and shrink with the thickness; 0.5 % at 1 mm and 3 % at the case's 30 mm
+    (which its description quotes as 4 %) leave room for the mesh, not for a block that
+    is ignored (0) or a plate that is not (a fixed gap).
+    """
+    def period(t):
+        tank = Tank(length=0.5, height=0.4, baffles=(Baffle("bottom", 0.25, 0.12, thickness=t),))
+        return natural_modes(tank, 0.2, G, n=1).modes[0].period
+    thin = period(0.0)
+    gaps = [period(t) - thin for t in (0.03, 0.01, 0.003, 0.001)]
+    assert all(g > 0 for g in gaps), gaps
+    assert all(b < a for a, b in zip(gaps, gaps[1:])), gaps
+    assert gaps[-1] < 0.005 * thin, gaps          # 1 mm of a 0.5 m tank: within 0.5 % of the slit
+    assert gaps[0] > 0.03 * thin, gaps            # 30 mm: the 4 % the case's description states
+
+
+def test_thick_baffle_corners_are_graded():
+    """The block's two corners in the liquid are re-entrant (3 pi / 2, phi ~ r^(2/3)); the
+    mesher grades toward them, and the first frequency converges: successive refinements'
+    differences shrink by more than a quarter each time, at least an O(h^2) rate
+    (measured: a ratio of 0.083 graded; 0.46 with ``levels=0``, near the 2^(-4/3) of the
+    h^(4/3) rate an ungraded 3 pi / 2 corner allows)."""
+    tank = Tank(length=0.5, height=0.4, baffles=(Baffle("bottom", 0.25, 0.12, thickness=0.03),))
+    w = [natural_modes(tank, 0.2, G, n=1, resolution=r).modes[0].omega for r in (24, 48, 96)]
+    ms = natural_modes(tank, 0.2, G, n=1, resolution=24)
+    assert ms.mesh["singular_points"] == 2
+    d1, d2 = abs(w[1] - w[0]), abs(w[2] - w[1])
+    assert d2 < 0.25 * d1, (d1, d2)
+
+
+def test_overlapping_baffles_refused():
+    tank = Tank(length=0.5, height=0.4, baffles=(Baffle("bottom", 0.25, 0.12, thickness=0.03),
+                                                 Baffle("horizontal", 0.1, 0.2, start=0.15)))
+    with pytest.raises(CaseError, match="overlap"):
+        natural_modes(tank, 0.2, G, n=1)
+
+
 def test_3d_box():
     """omega_10, omega_01 and omega_11 of a 1 x 0.6 m box at h = 0.5 m."""
     tank = Tank(length=1.0, height=0.8, width=0.6, dimension=3)
