@@ -15,20 +15,25 @@ fills the number density and takes the pressure of its nearest wall particle).
 The tank's length, height and width are snapped to whole spacings and baffles and
 obstacles (solid boxes) to the lattice; the snapped geometry is recorded
 (``Layout.snapped``).  Thin baffles
-are at least six lattice layers thick (a wall layer and two dummy layers for each
-face, plus one), so that no pair interaction reaches through the plate at the
-Laplacian radius ``4.01 l0``.
+are their thickness in whole spacings and at least six lattice layers thick (a wall
+layer and two dummy layers for each face), so that no pair interaction reaches
+through the plate at the Laplacian radius ``4.01 l0``; a thinner plate is thickened
+with a warning (the potential-flow and VOF methods model the case's thickness).
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from slosh.case import MIN_BAFFLE_LAYERS  # noqa: F401  (re-exported: the plates' fewest layers)
+
+log = logging.getLogger(__name__)
+
 FLUID, WALL, DUMMY = 0, 1, 2
-MIN_BAFFLE_LAYERS = 6
 
 
 @dataclass
@@ -48,9 +53,16 @@ def _cells(length: float, spacing: float) -> int:
     return max(1, int(round(length / spacing)))
 
 
+def baffle_layers(thickness: float, spacing: float) -> int:
+    """Lattice layers of a baffle's solid block: its thickness in whole spacings (each
+    solid site stands for a cell of side ``l0``, as the fluid's do), at least
+    :data:`MIN_BAFFLE_LAYERS`."""
+    return max(MIN_BAFFLE_LAYERS, int(round(thickness / spacing)))
+
+
 def _baffle_box(baffle, nx: int, ny: int, spacing: float):
     """Lattice index ranges (inclusive) of a baffle's solid block."""
-    layers = max(MIN_BAFFLE_LAYERS, int(round(baffle.thickness / spacing)) + 1)
+    layers = baffle_layers(baffle.thickness, spacing)
     # site k is centred at (k - 1/2) l0; rows 0 and ny + 1 are the bottom and roof walls
     k0 = int(round(baffle.position / spacing + 0.5 - (layers - 1) / 2))
     if baffle.orientation in ("bottom", "roof"):
@@ -87,7 +99,12 @@ def build_layout(case) -> Layout:
         inside &= (idx[:, 2] >= 1) & (idx[:, 2] <= nz)
     solid = ~inside
     snapped_baffles = []
-    for baffle in tank.baffles:
+    for k, baffle in enumerate(tank.baffles):
+        layers = baffle_layers(baffle.thickness, l0)
+        if layers * l0 > baffle.thickness + 0.5 * l0:
+            log.warning("tank.baffles[%d]: thickness %g m modelled as %g m, the least a plate can be at spacing %g m "
+                        "(%d particle layers: a wall and two dummy layers for each face); the potential-flow and "
+                        "VOF methods model %g m", k, baffle.thickness, layers * l0, l0, layers, baffle.thickness)
         (xa, xb), (ya, yb) = _baffle_box(baffle, nx, ny, l0)
         block = (idx[:, 0] >= xa) & (idx[:, 0] <= xb) & (idx[:, 1] >= ya) & (idx[:, 1] <= yb)
         solid |= block

@@ -675,6 +675,18 @@ def obstacle_spacing_limit(case: Case) -> float:
                default=math.inf)
 
 
+#: the fewest particle layers an MPS plate has: a wall and two dummy layers for each face
+#: (``mps.particles``); a thinner baffle is modelled this thick
+MIN_BAFFLE_LAYERS = 6
+
+
+def baffle_spacing_limit(case: Case) -> float:
+    """The largest ``mps.spacing`` at which the MPS plates are as thick as the case's
+    baffles (``thickness / MIN_BAFFLE_LAYERS``; a plate of no thickness sets no limit: it
+    is modelled six layers thick at any spacing); infinite without thick baffles."""
+    return min((b.thickness / MIN_BAFFLE_LAYERS for b in case.tank.baffles if b.thickness > 0), default=math.inf)
+
+
 def _validate_obstacle_resolution(case: Case) -> None:
     need = case.mps.re_laplacian * case.mps.spacing
     for k, axis, low, high in enclosed_thicknesses(case.tank):
