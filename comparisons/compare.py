@@ -482,18 +482,22 @@ def _summary(entry: dict) -> dict:
 LINEAR_LIMIT = 0.1  # linear theory is trusted while the wall elevation it implies is < 10 % of the depth
 
 
-LINEAR_DOFS = ("surge", "roll")  # the motions the linear forced response covers
+LINEAR_DOFS = ("surge", "roll")  # the motions the linear forced response covers (and none: free sloshing)
 
 
 def amplitude_parameter(case: dict) -> float:
     """Forcing strength ``epsilon`` = quasi-static elevation at the wall / depth: roll
     ``theta0 L / (2 h)``, surge ``A omega^2 L / (2 g h)``; for a table of surge and roll,
-    the sum of both with the table's largest values and its period; inf for other motions."""
+    the sum of both with the table's largest values and its period; free sloshing (no
+    motion) the initial wave's amplitude / depth; inf for other motions."""
     motion, tank, liquid = case.get("motion", {}), case.get("tank", {}), case.get("liquid", {})
     if "column" in liquid:
         return math.inf
     depth = liquid.get("depth") or liquid.get("fill_ratio", 0) * tank.get("height", 0)
     length, amplitude = tank.get("length", 0), abs(motion.get("amplitude", 0))
+    if motion.get("kind", "none") == "none":
+        initial = case.get("initial", {})
+        return abs(initial.get("amplitude", 0.0)) / depth if initial.get("surface", "flat") != "flat" else 0.0
     if motion.get("kind") == "roll":
         return amplitude * length / (2 * depth)
     if motion.get("kind") == "surge":

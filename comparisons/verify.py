@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from slosh import cli as slosh_cli
-from slosh.case import load_case, obstacle_spacing_limit
+from slosh.case import baffle_spacing_limit, load_case, obstacle_spacing_limit
 from slosh.errors import SloshError
 from slosh.progress import make_progress
 from slosh.results import MANIFEST, write_json
@@ -55,8 +55,9 @@ QUICK_MPS_DT = {("spheric10-lateral-water", "mlparticle-sjtu"): 0.0005}
 def quick_overrides(case) -> dict:
     """Coarse settings for any case: the case's own entry in :data:`QUICK` (with its MPS
     step for the case's scheme, :data:`QUICK_MPS_DT`), else twice
-    the MPS spacing (capped so that the depth keeps 8 particles and every obstacle
-    ``mps.re_laplacian`` spacings of thickness), VOF cells of that size,
+    the MPS spacing (capped so that the depth keeps 8 particles, every obstacle
+    ``mps.re_laplacian`` spacings of thickness and every thick baffle its thickness in the
+    MPS plate, :func:`slosh.case.baffle_spacing_limit`), VOF cells of that size,
     and at most three excitation periods (3 s without excitation)."""
     if case.name in QUICK:
         quick = dict(QUICK[case.name])
@@ -66,7 +67,7 @@ def quick_overrides(case) -> dict:
         return quick
     smallest = min(case.depth, case.liquid.column.width if case.liquid.column else case.depth)
     spacing = min(2 * case.mps.spacing, smallest / 8)
-    spacing = min(spacing, obstacle_spacing_limit(case))
+    spacing = min(spacing, obstacle_spacing_limit(case), baffle_spacing_limit(case))
     period = compare.excitation_period(case.to_dict())
     # rounded up to 10 ms: OpenFOAM writes times to its own precision, so round ends are safer
     duration = min(case.run.duration, math.ceil(100 * 3 * period) / 100 if period else 3.0)
@@ -103,10 +104,15 @@ def support(case, method: str) -> tuple[bool, str]:
             if other:
                 return False, ("not applicable: linear theory here covers surge and roll only (the motion "
                                f"table also has {', '.join(sorted(other))})")
-        elif kind not in compare.LINEAR_DOFS:
+        elif kind not in (*compare.LINEAR_DOFS, "none"):
             return False, f"not applicable: linear theory here covers surge and roll only (motion is {kind})"
-        if case.tank.baffles or case.tank.chamfers or case.tank.obstacles:
-            return False, "not applicable: linear forced response is for unbaffled rectangular tanks"
+        if case.liquid.column is not None:
+            return False, "not applicable: a dam break has no still-water level"
+        if case.tank.obstacles:
+            return False, "not applicable: linear theory here meshes baffles and chamfers, not obstacles"
+        if case.dimension == 3 and (case.tank.baffles or case.tank.chamfers):
+            return False, ("not applicable: the linear response of a baffled or chamfered tank is computed on "
+                           "its 2D section (run the case's 2D variant)")
         eps = compare.amplitude_parameter(case.to_dict())
         if not eps < compare.LINEAR_LIMIT:
             return False, (f"not applicable: amplitude too large for linear theory (wall elevation / depth "

@@ -277,9 +277,14 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
     """Run the linear reference on ``case`` and write ``probes.csv``, ``gauges.csv``
     and ``run.json`` in ``out`` (the format of every method, :mod:`slosh.results`).
 
-    Options: ``n_modes`` (100 per direction), ``damping`` (modal damping ratio, 0),
-    ``substeps`` (integration sub-steps per sample, chosen from the shortest motion
-    period when omitted).  ``resume``: a complete run of the same case is kept.
+    A rectangular tank has the closed-form modes (:class:`LinearTank`); any other 2D
+    section (baffles, chamfers) the finite-element modes of :mod:`reference.section`.
+
+    Options: ``model`` (``auto``, ``closed-form`` or ``finite-element``: the latter also
+    for a rectangle, the check of one against the other), ``n_modes`` (per direction; 100
+    closed-form, 30 finite-element), ``damping`` (modal damping ratio, 0), ``substeps``
+    (integration sub-steps per sample, chosen from the shortest motion period when
+    omitted).  ``resume``: a complete run of the same case is kept.
     """
     from slosh.results import (FORCES, GAUGES, MANIFEST, PROBES, force_columns, versions,  # noqa: PLC0415
                                write_json, write_table)
@@ -287,11 +292,17 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
     options = dict(options)
     if options.pop("n_processes", None) is not None:
         log.info("n_processes is ignored by the linear method (it runs in one process)")
-    n_modes, damping = options.pop("n_modes", 100), options.pop("damping", 0.0)
-    substeps = options.pop("substeps", None)
+    kind, n_modes = options.pop("model", "auto"), options.pop("n_modes", None)
+    damping, substeps = options.pop("damping", 0.0), options.pop("substeps", None)
     if options:
         raise TypeError(f"run_case(method='linear') got unknown options {sorted(options)}; "
-                        "allowed: n_modes, damping, substeps")
+                        "allowed: model, n_modes, damping, substeps")
+    if kind not in ("auto", "closed-form", "finite-element"):
+        raise CaseError("model", kind, "allowed: auto, closed-form, finite-element")
+    if kind == "auto":
+        from reference.mesh import liquid_section  # noqa: PLC0415
+        rectangular = case.liquid.column is not None or liquid_section(case.tank, case.depth).rectangular
+        kind = "closed-form" if rectangular else "finite-element"
     out = Path(out)
     manifest_path = out / MANIFEST
     if resume and manifest_path.exists():
@@ -299,7 +310,15 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
         if old.get("status") == "complete" and old.get("case") == json.loads(json.dumps(case.to_dict())):
             log.info("%s: complete linear run of this case found; kept", out)
             return old
-    model = LinearTank(case, n_modes=n_modes, damping=damping)
+    if kind == "closed-form":
+        n_modes = 100 if n_modes is None else n_modes
+        model = LinearTank(case, n_modes=n_modes, damping=damping)
+        named = {}
+    else:
+        from reference.section import DEFAULT_MODES, SectionTank  # noqa: PLC0415
+        n_modes = DEFAULT_MODES if n_modes is None else n_modes
+        model = SectionTank(case, n_modes=n_modes, damping=damping)
+        named = {"gauges": [g.name for g in case.gauges], "probes": [p.name for p in case.probes]}
     interval = case.run.probe_interval or DEFAULT_INTERVAL
     times = np.arange(int(math.floor(case.run.duration / interval + 1e-9)) + 1) * interval
     if substeps is None:
@@ -312,9 +331,10 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
 
     def zs(items):
         return np.array([i.z if i.z is not None else zc for i in items]) if dim3 else None
-    eta_g = model.eta(sol, np.array([g.x for g in case.gauges]), zs(case.gauges))
+    extra = (lambda key: {"names": named[key]}) if named else (lambda key: {})
+    eta_g = model.eta(sol, np.array([g.x for g in case.gauges], float), zs(case.gauges), **extra("gauges"))
     probe_p = model.pressure(sol, np.array([p.x for p in case.probes], float),
-                             np.array([p.y for p in case.probes], float), zs(case.probes))
+                             np.array([p.y for p in case.probes], float), zs(case.probes), **extra("probes"))
     write_table(out / PROBES, times, {p.name: probe_p[:, i] for i, p in enumerate(case.probes)})
     write_table(out / GAUGES, times, {g.name: np.maximum(case.depth + eta_g[:, i], 0.0)
                                      for i, g in enumerate(case.gauges)})
@@ -330,13 +350,19 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
         "method": "linear", "status": "complete", "case": case.to_dict(), "versions": versions(),
         "wall_time_s": time.perf_counter() - start, "n_modes": n_modes, "damping": damping,
         "damping_model": "modal damping ratio zeta, equal for every mode (Faltinsen & Timokha 2009, sec. 6.3)",
-        "model": "linear potential flow, rectangular tank, modal superposition from rest (reference.linear)",
+        "model": ("linear potential flow, rectangular tank, closed-form modes superposed from rest (reference.linear)"
+                  if kind == "closed-form" else
+                  "linear potential flow, finite-element modes of the 2D section superposed from rest "
+                  "(reference.section)"),
+        "modes": kind,
         "sample_interval_s": interval, "substeps": substeps,
         "natural_periods_s": [float(2 * math.pi / w) for w in model.axes[0]["omega"][:5]],
         "max_abs_eta_over_depth": max_ratio,
         "outputs": {"probes": PROBES, "gauges": GAUGES, "forces": FORCES,
-                    "force_method": "linear pressure integrated over the mean wetted walls (Gauss-Legendre), "
-                                    "turned into the inertial frame; pressure only (inviscid)"},
+                    "force_method": ("linear pressure integrated over the mean wetted walls "
+                                     + ("(Gauss-Legendre)" if kind == "closed-form" else
+                                        "and plate faces (finite-element quadrature)")
+                                     + ", turned into the inertial frame; pressure only (inviscid)")},
     }
     write_json(manifest_path, manifest)
     log.info("linear run of %s: %d samples in %.2f s", case.name, len(times), manifest["wall_time_s"])

@@ -246,14 +246,29 @@ def test_damping_recorded(tmp_path):
     assert m["damping"] == 0.02 and m["n_modes"] == 12 and "modal damping" in m["damping_model"]
 
 
-@pytest.mark.parametrize("override, key", [
-    (["tank.baffles=[{orientation='bottom', position=0.2, size=0.05}]"], "tank.baffles/chamfers"),
-    (["tank.chamfers=[{corner='bottom-left', horizontal=0.1, vertical=0.05}]"], "tank.baffles/chamfers"),
+@pytest.mark.parametrize("override", [
+    ["tank.baffles=[{orientation='bottom', position=0.2, size=0.05}]"],
+    ["tank.chamfers=[{corner='bottom-left', horizontal=0.1, vertical=0.05}]"],
 ])
-def test_non_rectangular_refused(override, key, tmp_path):
+def test_closed_form_refuses_other_sections(override, tmp_path):
+    # the closed form is the rectangle's; other sections take their finite-element modes
     with pytest.raises(CaseError) as err:
-        run_case(load_case("thesis-surge-2d", override), tmp_path)
-    assert err.value.key == key and "rectangular" in str(err.value)
+        run_case(load_case("thesis-surge-2d", override), tmp_path, model="closed-form")
+    assert err.value.key == "tank.baffles/chamfers" and "rectangular" in str(err.value)
+
+
+def test_baffled_section_takes_its_finite_element_modes(tmp_path):
+    case = load_case("thesis-surge-2d", ["tank.baffles=[{orientation='bottom', position=0.2, size=0.05}]",
+                                         "run.duration=0.2"])
+    manifest = run_case(case, tmp_path)
+    assert manifest["modes"] == "finite-element" and manifest["status"] == "complete"
+
+
+def test_probe_outside_the_liquid_section_is_refused(tmp_path):
+    # P1, 0.02 m up the left wall, lies in the corner a 0.1 x 0.05 m chamfer cuts off
+    case = load_case("thesis-surge-2d", ["tank.chamfers=[{corner='bottom-left', horizontal=0.1, vertical=0.05}]"])
+    with pytest.raises(CaseError, match=r"probes\[0\] = 'P1': \(0, 0\.02\) m is not in the liquid"):
+        run_case(case, tmp_path)
 
 
 def test_bad_options_refused(tmp_path):

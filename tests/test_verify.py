@@ -227,7 +227,14 @@ def test_quick_settings_and_support_rules():
     small = load_case("thesis-surge-2d", ["motion.amplitude=0.002"])  # epsilon = 0.018
     assert verify.support(small, "linear")[0]
     assert not verify.support(load_case("thesis-surge-2d"), "linear")[0]  # epsilon = 0.53
-    assert not verify.support(load_case("hydrostatic"), "linear")[0]
+    # free sloshing: linear theory applies below an initial wave of 10 % of the depth, on any 2D section
+    assert verify.support(load_case("hydrostatic"), "linear")[0]                 # epsilon = 0
+    assert "too large" in verify.support(load_case("free-sloshing", ["initial.amplitude=0.03"]), "linear")[1]
+    assert verify.support(load_case("free-sloshing-baffle"), "linear")[0]         # epsilon = 0.05
+    assert "still-water level" in verify.support(load_case("dambreak-martin-moyce"), "linear")[1]
+    baffled_3d = load_case("thesis-surge", ["tank.baffles=[{orientation='bottom', position=1.0, size=0.06}]",
+                                            "motion.amplitude=0.001"])
+    assert "2D variant" in verify.support(baffled_3d, "linear")[1]
     quick = verify.quick_overrides(load_case("thesis-roll-2d"))
     assert quick["mps.spacing"] == 0.01 and quick["run.duration"] == 5.77  # 3 periods of 1.92146 s, rounded up
     # twice 30 mm would leave the 0.16 m box 2.7 spacings thick: capped at 0.16 / 4.01
