@@ -156,6 +156,13 @@ def test_probes_sample_the_fluid_cell_next_to_their_wall(name):
         # ... and its centre is half a cell from the nearest wall, inside the tank
         gaps = {0: min(point[0], case.tank.length - point[0]) / mesh.x.size(point[0]),
                 1: min(point[1], case.tank.height - point[1]) / mesh.y.size(point[1])}
+        # or from the face of a thick baffle (a block left out of the mesh) it sits against
+        for x0, x1, y0, y1 in mesh.baffles.solid:
+            assert not mesh.in_solid(*point)
+            if y0 <= point[1] <= y1:
+                gaps[(0, "baffle")] = min(abs(point[0] - x0), abs(point[0] - x1)) / mesh.x.size(point[0])
+            if x0 <= point[0] <= x1:
+                gaps[(1, "baffle")] = min(abs(point[1] - y0), abs(point[1] - y1)) / mesh.y.size(point[1])
         # or from the obstacle face it sits against, outside the box
         for low, high in mesh.obstacles:
             assert not mesh.in_solid(*point)
