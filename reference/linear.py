@@ -67,8 +67,9 @@ class LinearTank:
         if case.liquid.column is not None:
             raise CaseError("liquid.column", "dam break", "the linear reference needs a still-water level")
         if not liquid_section(case.tank, case.depth).rectangular:
-            raise CaseError("tank.baffles/chamfers", "in the liquid", "the linear reference covers rectangular "
-                            "tanks only (baffles above the liquid are fine); `slosh modes` gives baffled sections")
+            raise CaseError("tank.baffles/chamfers", "in the liquid", "the closed-form linear model covers "
+                            "rectangular tanks (baffles above the liquid are fine); a 2D section with baffles or "
+                            "chamfers takes its finite-element modes (model = 'finite-element', reference.section)")
         if not (isinstance(n_modes, int) and n_modes >= 1):
             raise CaseError("n_modes", n_modes, "an integer >= 1")
         if not 0 <= damping < 1:

@@ -28,14 +28,16 @@ Tolerances, for the response at the forcing period:
 import numpy as np
 import pytest
 
-from comparisons.metrics import forced_and_free, harmonic_error
+from comparisons.metrics import forced_and_free
 from reference.linear import run_case as run_linear
 from slosh.case import load_case
 from slosh.results import load_run
 
-from optional import openfoam_expected, skip_without_openfoam
+from forced_response import Forcing, check_follows_linear, run_mps_and_vof
+from optional import skip_without_openfoam
 
 CASE = load_case("forced-surge")
+FORCING = Forcing(CASE)
 T = CASE.motion.period
 T1 = T / 1.3
 WINDOW = (T, CASE.run.duration)           # after the one-period ramp
@@ -52,24 +54,7 @@ def linear(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """The MPS run here and the VOF run beside it (interFoam computes in its own
-    process: the two take the time of the longer on two cores, as in slosh verify)."""
-    from comparisons.beside import run_beside  # noqa: PLC0415
-    from mps.runner import run_case as run_mps  # noqa: PLC0415
-    mps_out, vof_out = tmp_path_factory.mktemp("mps"), tmp_path_factory.mktemp("vof")
-
-    def vof(stop):
-        from comparisons.openfoam.runner import run_case  # noqa: PLC0415
-        run_case(CASE, vof_out, stop=stop)
-        return load_run(vof_out)
-
-    def mps():
-        run_mps(load_case("forced-surge", overrides={"mps.scheme": "stabilised"}), mps_out)
-        return load_run(mps_out)
-    if not openfoam_expected():
-        return {"mps": mps(), "vof": None}
-    (vof_run,), mps_run = run_beside([vof], mps)
-    return {"mps": mps_run, "vof": vof_run}
+    return run_mps_and_vof("forced-surge", tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
@@ -81,31 +66,6 @@ def mps(runs):
 def vof(runs):
     skip_without_openfoam()     # runs["vof"] is None exactly then
     return runs["vof"]
-
-
-def series(run):
-    """(name, t, values, tolerance) of every signal scored."""
-    out = [(f"gauge {n}", run.gauge_t, v - CASE.depth, 0.08) for n, v in run.gauges.items()]
-    out += [(f"probe {n}", run.probe_t, v, 0.05) for n, v in run.probes.items()]
-    out += [(n, run.force_t, run.forces[n], 0.05) for n in ("Fx", "Mz")]
-    return out
-
-
-def check_follows_linear(run, linear):
-    assert run.complete
-    failures = []
-    for (name, t, y, tol), (_, tl, yl, _) in zip(series(run), series(linear)):
-        e = harmonic_error(t, y, tl, yl, T, FREE, WINDOW)
-        line = (f"{name}: {100 * e['amplitude_error']:+.1f} % (of {e['reference_amplitude']:.4g}), "
-                f"lag {e['phase_error_deg']:+.1f} deg, free period {e['free_period_s']:.4f} s "
-                f"against {e['reference_free_period_s']:.4f} s")
-        print(line)
-        if abs(e["amplitude_error"]) > tol or abs(e["phase_error_deg"]) > 10.0:
-            failures.append(line)
-    assert not failures, failures
-    free = forced_and_free(run.force_t, run.forces["Fx"], T, FREE, WINDOW)["free_period_s"]
-    free_linear = forced_and_free(linear.force_t, linear.forces["Fx"], T, FREE, WINDOW)["free_period_s"]
-    assert free == pytest.approx(free_linear, rel=0.03)
 
 
 def test_linear_forced_response_is_the_case_description(linear):
@@ -126,7 +86,7 @@ def test_linear_forced_response_is_the_case_description(linear):
 
 
 def test_mps_follows_linear_theory(mps, linear):
-    check_follows_linear(mps, linear)
+    check_follows_linear(mps, linear, FORCING)
     # the weight: the mean of the interval means is -M g less the change of the liquid's
     # vertical momentum over the run divided by its 4.6 s (the sloshing's vertical
     # velocities, mm/s, make that 1e-4 of M g), and the lattice's mass is the case's
@@ -136,7 +96,7 @@ def test_mps_follows_linear_theory(mps, linear):
 
 @pytest.mark.openfoam
 def test_vof_follows_linear_theory(vof, linear):
-    check_follows_linear(vof, linear)
+    check_follows_linear(vof, linear, FORCING)
     # the weight of both phases: the air adds rho_air / rho_water of the ullage's
     # volume, 0.12 % here
     air = CASE.vof.air_density * CASE.tank.length * (CASE.tank.height - CASE.depth) * CASE.tank.width
