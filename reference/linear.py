@@ -64,18 +64,11 @@ class LinearTank:
 
     def __init__(self, case, n_modes: int = 100, damping: float = 0.0):
         from reference.mesh import liquid_section  # noqa: PLC0415
-        if case.liquid.column is not None:
-            raise CaseError("liquid.column", "dam break", "the linear reference needs a still-water level")
+        self._take(case, n_modes, damping)
         if not liquid_section(case.tank, case.depth).rectangular:
             raise CaseError("tank.baffles/chamfers", "in the liquid", "the closed-form linear model covers "
                             "rectangular tanks (baffles above the liquid are fine); a 2D section with baffles or "
                             "chamfers takes its finite-element modes (model = 'finite-element', reference.section)")
-        if not (isinstance(n_modes, int) and n_modes >= 1):
-            raise CaseError("n_modes", n_modes, "an integer >= 1")
-        if not 0 <= damping < 1:
-            raise CaseError("damping", damping, "a modal damping ratio in [0, 1)")
-        self.case, self.damping, self.n_modes = case, float(damping), n_modes
-        self.h, self.g, self.rho = case.depth, case.liquid.gravity, case.liquid.density
         pivot = case.pivot
         self.axes = [dict(name="x", length=case.tank.length, disp="surge", rot="roll", sign=1.0, pivot=pivot[0])]
         if case.dimension == 3:
@@ -92,6 +85,18 @@ class LinearTank:
                       S=np.where(odd, -4.0 / (L * k ** 2), 0.0),
                       R=np.where(odd, 2.0 / L * (2 * (self.h - self.yp) / k ** 2 - 4 * np.tanh(k * self.h / 2) / k ** 3),
                                  0.0))
+
+    def _take(self, case, n_modes: int, damping: float) -> None:
+        """Refuse what no linear model takes (a dam break, a bad mode count or damping
+        ratio) and keep the case's still depth, gravity and density."""
+        if case.liquid.column is not None:
+            raise CaseError("liquid.column", "dam break", "the linear reference needs a still-water level")
+        if not (isinstance(n_modes, int) and n_modes >= 1):
+            raise CaseError("n_modes", n_modes, "an integer >= 1")
+        if not 0 <= damping < 1:
+            raise CaseError("damping", damping, "a modal damping ratio in [0, 1)")
+        self.case, self.damping, self.n_modes = case, float(damping), n_modes
+        self.h, self.g, self.rho = case.depth, case.liquid.gravity, case.liquid.density
 
     # ------------------------------------------------------------------ initial state
     def initial_amplitudes(self) -> np.ndarray:

@@ -67,18 +67,11 @@ class SectionTank(LinearTank):
     def __init__(self, case, n_modes: int = DEFAULT_MODES, damping: float = 0.0, resolution: int | None = None):
         from skfem import FacetBasis, LinearForm, asm  # noqa: PLC0415
         from reference.modes import _rotation_potential, modal_basis  # noqa: PLC0415
-        if case.liquid.column is not None:
-            raise CaseError("liquid.column", "dam break", "the linear reference needs a still-water level")
+        self._take(case, n_modes, damping)
         if case.dimension != 2:
             raise CaseError("tank.dimension", case.dimension, "the finite-element linear response covers 2D "
                             "sections (baffles, chamfers); for a baffled or chamfered 3D tank run its 2D variant "
                             "(--set tank.dimension=2)")
-        if not (isinstance(n_modes, int) and n_modes >= 1):
-            raise CaseError("n_modes", n_modes, "an integer >= 1")
-        if not 0 <= damping < 1:
-            raise CaseError("damping", damping, "a modal damping ratio in [0, 1)")
-        self.case, self.damping, self.n_modes = case, float(damping), n_modes
-        self.h, self.g, self.rho = case.depth, case.liquid.gravity, case.liquid.density
         pivot = np.asarray(case.pivot, dtype=float)
         self.yp = pivot[1]
         fem = modal_basis(case.tank, self.h, n_modes, resolution=resolution)

@@ -45,6 +45,15 @@ class Forcing:
         return (0.9 * self.natural_period, 1.1 * self.natural_period)
 
 
+def run_linear_of(case: Case, tmp_path_factory):
+    """The linear run of ``case`` (the closed form for a rectangle, the section's modes
+    otherwise)."""
+    from reference.linear import run_case  # noqa: PLC0415
+    out = tmp_path_factory.mktemp("linear")
+    run_case(case, out)
+    return load_run(out)
+
+
 def run_mps_and_vof(name: str, tmp_path_factory, scheme: str = "stabilised") -> dict:
     """The MPS run here and the VOF run beside it (interFoam computes in its own
     process: the two take the time of the longer on two cores, as in slosh verify);

@@ -29,11 +29,9 @@ import numpy as np
 import pytest
 
 from comparisons.metrics import forced_and_free
-from reference.linear import run_case as run_linear
 from slosh.case import load_case
-from slosh.results import load_run
 
-from forced_response import Forcing, check_follows_linear, run_mps_and_vof
+from forced_response import Forcing, check_follows_linear, run_linear_of, run_mps_and_vof
 from optional import skip_without_openfoam
 
 CASE = load_case("forced-surge")
@@ -47,9 +45,7 @@ MASS = CASE.liquid.density * CASE.tank.length * CASE.depth * CASE.tank.width
 
 @pytest.fixture(scope="module")
 def linear(tmp_path_factory):
-    out = tmp_path_factory.mktemp("linear")
-    run_linear(CASE, out)
-    return load_run(out)
+    return run_linear_of(CASE, tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -24,7 +24,7 @@ from reference.linear import run_case as run_linear
 from slosh.case import load_case
 from slosh.results import load_run
 
-from forced_response import FREE_PERIOD_TOLERANCE, Forcing, run_mps_and_vof, series
+from forced_response import FREE_PERIOD_TOLERANCE, Forcing, run_linear_of, run_mps_and_vof, series
 from optional import skip_without_openfoam
 
 CASE = load_case("forced-surge-baffle")
@@ -38,9 +38,7 @@ LOAD_TOLERANCE = 0.08
 
 @pytest.fixture(scope="module")
 def linear(tmp_path_factory):
-    out = tmp_path_factory.mktemp("linear")
-    run_linear(CASE, out)
-    return load_run(out)
+    return run_linear_of(CASE, tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
