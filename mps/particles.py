@@ -18,7 +18,8 @@ obstacles (solid boxes) to the lattice; the snapped geometry is recorded
 are their thickness in whole spacings and at least six lattice layers thick (a wall
 layer and two dummy layers for each face), so that no pair interaction reaches
 through the plate at the Laplacian radius ``4.01 l0``; a thinner plate is thickened
-with a warning (the potential-flow and VOF methods model the case's thickness).
+with a warning (potential flow models the case's thickness, VOF where it is at least a
+cell).
 """
 from __future__ import annotations
 
@@ -103,8 +104,8 @@ def build_layout(case) -> Layout:
         layers = baffle_layers(baffle.thickness, l0)
         if layers * l0 > baffle.thickness + 0.5 * l0:
             log.warning("tank.baffles[%d]: thickness %g m modelled as %g m, the least a plate can be at spacing %g m "
-                        "(%d particle layers: a wall and two dummy layers for each face); the potential-flow and "
-                        "VOF methods model %g m", k, baffle.thickness, layers * l0, l0, layers, baffle.thickness)
+                        "(%d particle layers: a wall and two dummy layers for each face); potential flow models "
+                        "%g m, VOF too where it is at least a cell", k, baffle.thickness, layers * l0, l0, layers, baffle.thickness)
         (xa, xb), (ya, yb) = _baffle_box(baffle, nx, ny, l0)
         block = (idx[:, 0] >= xa) & (idx[:, 0] <= xb) & (idx[:, 1] >= ya) & (idx[:, 1] <= yb)
         solid |= block

@@ -288,7 +288,7 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
 
     Options: ``model`` (``auto``, ``closed-form`` or ``finite-element``: the latter also
     for a rectangle, the check of one against the other), ``n_modes`` (per direction; 100
-    closed-form, 30 finite-element), ``damping`` (modal damping ratio, 0), ``substeps``
+    closed-form, 60 finite-element), ``damping`` (modal damping ratio, 0), ``substeps``
     (integration sub-steps per sample, chosen from the shortest motion period when
     omitted).  ``resume``: a complete run of the same case is kept.
     """
