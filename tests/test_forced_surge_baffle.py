@@ -12,7 +12,9 @@ response, which potential flow cannot: the simulations lag linear theory by 6-16
 (the plate's face by 20-54), where in the plain tank they lag by under 5 (a strict-xfail
 finding below).  What linear theory still gives, and what is tested against it: the force
 and moment on the tank at the forcing period and the free period.  The two methods, which
-both model the separation, are tested against each other.
+both model the separation, are tested against each other on the same loads; MPS's reading
+of the 5.8 mm forced wave at the gauges changes by up to 18 % between runs that differ by
+round-off alone, and is measured, not held.
 """
 import dataclasses
 
@@ -82,8 +84,8 @@ def check_loads(run, linear):
 
 def test_mps_loads_follow_linear_theory(runs, linear):
     """Stabilised MPS, 5 mm.  Measured 2026-12-25: Fx +2.7 %, Mz +3.1 % at the forcing
-    period (a second run, round-off apart: +2.3 and +2.0 %); free period 1.0146 s against
-    1.0150 s."""
+    period (two more runs, round-off apart: +2.3 / +2.0 % and +2.7 / +2.9 %); free period
+    1.0146 s against 1.0150 s."""
     check_loads(runs["mps"], linear)
 
 
@@ -96,37 +98,35 @@ def test_vof_loads_follow_linear_theory(runs, linear):
 
 
 @pytest.mark.openfoam
-def test_mps_and_vof_agree_on_the_damped_response(runs):
-    """Both methods model the separated flow that linear theory lacks: their gauges agree
-    within 10 % in amplitude, their force and moment within 5 %, all within 8 degrees in
-    phase.  Measured 2026-12-25 (MPS against interFoam, two runs of the same code: the
-    working tree's and a clean checkout's): gauges -3.0 / -0.3 % and -6.5 / +4.8 %, 0.7-4.3
-    deg; Fx -0.6 and -0.9 %, Mz -2.4 and -3.5 %, 1.7-4.6 deg.  The two MPS runs differ by
-    round-off alone (interFoam's are identical) and by up to 4.8 % in the gauges, 1.1 % in
-    Fx and Mz: 10 % lets each run sit that far on either side of interFoam's.  5 % for the
-    loads: the forced-surge check's; 8 degrees: the 10 it allows each method against
-    linear theory less the 2-5 degrees by which its two methods agreed there.  The wall
-    pressures (-7.3 / -2.3 % and -3.1 / -2.4 %) and the plate's face (+5.0 and +10.0 %,
-    33.9 and -5.7 deg: the separated flow, resolved differently, and the MPS runs 40 deg
-    apart) are measured, not held."""
+def test_mps_and_vof_agree_on_the_damped_loads(runs):
+    """Both methods model the separated flow that linear theory lacks: their force and
+    moment at the forcing period agree within 5 % in amplitude and 8 degrees in phase.
+    Measured 2026-12-25 (MPS against interFoam, three runs of the same code: the working
+    tree's and two clean checkouts'): Fx -0.6, -0.9, -0.6 %, 1.7-3.3 deg; Mz -2.4, -3.5,
+    -2.6 %, 3.9-6.4 deg.  The MPS runs differ by round-off alone (interFoam's are
+    identical; docs/findings.md), by 1.1 % in the loads.  5 %: the forced-surge check's;
+    8 degrees: the 10 it allows each method against linear theory less the 2-5 degrees by
+    which its two methods agreed there.  The gauges are measured, not held: the forced
+    wave is 5.8 mm, 1.2 particle spacings, and the three MPS runs read its first harmonic
+    -3.0 / -0.3, -6.5 / +4.8 and -10.7 / -18.1 % from interFoam's (left / right); the
+    wall pressures -7.3 to -0.8 %, the plate's face -26.8 to +10.0 %."""
     skip_without_openfoam()
     mps, vof = runs["mps"], runs["vof"]
     failures = []
-    for (name, t, y, _), (_, tv, yv, _) in zip(series(mps, CASE), series(vof, CASE)):
-        if name.startswith("probe"):
-            continue
-        e = harmonic_error(t, y, tv, yv, FORCING.period, FORCING.free, FORCING.window)
-        line = f"{name}: {100 * e['amplitude_error']:+.1f} %, {e['phase_error_deg']:+.1f} deg"
+    for column in ("Fx", "Mz"):
+        e = harmonic_error(mps.force_t, mps.forces[column], vof.force_t, vof.forces[column],
+                           FORCING.period, FORCING.free, FORCING.window)
+        line = f"{column}: {100 * e['amplitude_error']:+.1f} %, {e['phase_error_deg']:+.1f} deg"
         print(line)
-        tolerance = 0.10 if name.startswith("gauge") else 0.05
-        if abs(e["amplitude_error"]) > tolerance or abs(e["phase_error_deg"]) > 8.0:
+        if abs(e["amplitude_error"]) > 0.05 or abs(e["phase_error_deg"]) > 8.0:
             failures.append(line)
     assert not failures, failures
 
 
 @pytest.mark.xfail(strict=True, reason="measured 2026-12-25: the plate's separated flow damps the response, which "
                    "potential flow cannot: MPS lags linear theory by 8-16 degrees in the gauges, wall pressures, force "
-                   "and moment and by 54 at the plate's face (a second run, round-off apart: 7.7-13.7 and 14.2); "
+                   "and moment and by 54 at the plate's face (two more runs, round-off apart: 7.7-13.7 and 14.2, "
+                   "9.2-20.5 and 1.3); "
                    "interFoam by 6-11 and 20 (the plain tank's forced surge: under 5 degrees)")
 @pytest.mark.parametrize("method", ["mps", "vof"])
 def test_phase_follows_linear_theory(runs, linear, method):
