@@ -52,6 +52,7 @@ if logging.getLogger("skfem").level == logging.NOTSET:
 #: the most grading refinements near a singular point
 DEFAULT_RESOLUTION = {2: 96, "graded": 64, 3: 16}
 DEFAULT_LEVELS = 40
+ARPACK_SEED = 20261225   # the eigensolver's start vector (modal_basis)
 PARITY_TOL = 1e-3       # a mode is (anti)symmetric when the other part holds < 0.1 % of its norm
 COUPLING_TOL = 1e-4     # a normalised coupling below this excites nothing (mesh asymmetry is ~1e-10)
 
@@ -234,10 +235,18 @@ def modal_basis(tank, depth: float, n: int, order: int = 2, resolution: int | No
         raise CaseError("n", n, f"the mesh has only {dofs.size} free-surface unknowns; ask for fewer modes")
     sigma = -0.1 * math.pi / tank.length   # below the zero mode: K - sigma M is positive definite
     lu = _spd_lu(K - sigma * M)
+    # a seeded start vector: without one, SciPy's eigsh draws ARPACK's from the
+    # operating system's entropy (SciPy >= 1.15), and the eigenvalues then differ in their
+    # last digits from call to call.  Measured 2026-12-25 (SciPy 1.17.1): the first
+    # period of forced-surge-baffle's section, 1.3194891357582780 or ...788 from one
+    # process to the next, moved its walls' speed in the last bits, and its MPS runs grew
+    # that into realisations whose probes differed from the 7th digit at 0.15 s
+    # (tests/test_reproducible.py)
+    start = np.random.default_rng(ARPACK_SEED).uniform(-1.0, 1.0, K.shape[0])
     with threadpool_limits(1):  # measured faster for these sparse solves on a 2-core machine
         # the Krylov space lives in the range of M_fs: at most one vector per surface unknown
         lam, vec = eigsh(K.tocsc(), k=n + 1, M=M.tocsc(), sigma=sigma, which="LM",
-                         ncv=min(max(2 * n + 3, 20), dofs.size - 1),
+                         ncv=min(max(2 * n + 3, 20), dofs.size - 1), v0=start,
                          OPinv=LinearOperator(K.shape, matvec=lu.solve, dtype=float))
     order_ = np.argsort(lam)
     lam, vec = lam[order_], vec[:, order_]

@@ -13,8 +13,11 @@ response, which potential flow cannot: the simulations lag linear theory by 6-16
 finding below).  What linear theory still gives, and what is tested against it: the force
 and moment on the tank at the forcing period and the free period.  The two methods, which
 both model the separation, are tested against each other on the same loads; MPS's reading
-of the 5.8 mm forced wave at the gauges changes by up to 18 % between runs that differ by
-round-off alone, and is measured, not held.
+of the 5.8 mm forced wave at the gauges changes by up to 18 % between runs whose forcing
+period differed in its last bits, and is measured, not held.  (Those runs: the period is an
+ARPACK eigenvalue, whose start vector SciPy drew from the operating system's entropy until
+reference.modes seeded it on 2026-12-25; tests/test_reproducible.py.  Each run now repeats
+bit for bit.)
 """
 import dataclasses
 
@@ -84,8 +87,8 @@ def check_loads(run, linear):
 
 def test_mps_loads_follow_linear_theory(runs, linear):
     """Stabilised MPS, 5 mm.  Measured 2026-12-25: Fx +2.7 %, Mz +3.1 % at the forcing
-    period (two more runs, round-off apart: +2.3 / +2.0 % and +2.7 / +2.9 %); free period
-    1.0146 s against 1.0150 s."""
+    period (two more runs, their periods apart in the last bits: +2.3 / +2.0 % and +2.7 /
+    +2.9 %; the seeded period's run +2.9 / +3.1 %); free period 1.0146 s against 1.0150 s."""
     check_loads(runs["mps"], linear)
 
 
@@ -101,15 +104,16 @@ def test_vof_loads_follow_linear_theory(runs, linear):
 def test_mps_and_vof_agree_on_the_damped_loads(runs):
     """Both methods model the separated flow that linear theory lacks: their force and
     moment at the forcing period agree within 5 % in amplitude and 8 degrees in phase.
-    Measured 2026-12-25 (MPS against interFoam, three runs of the same code: the working
-    tree's and two clean checkouts'): Fx -0.6, -0.9, -0.6 %, 1.7-3.3 deg; Mz -2.4, -3.5,
-    -2.6 %, 3.9-6.4 deg.  The MPS runs differ by round-off alone (interFoam's are
-    identical; docs/findings.md), by 1.1 % in the loads.  5 %: the forced-surge check's;
-    8 degrees: the 10 it allows each method against linear theory less the 2-5 degrees by
-    which its two methods agreed there.  The gauges are measured, not held: the forced
-    wave is 5.8 mm, 1.2 particle spacings, and the three MPS runs read its first harmonic
-    -3.0 / -0.3, -6.5 / +4.8 and -10.7 / -18.1 % from interFoam's (left / right); the
-    wall pressures -7.3 to -0.8 %, the plate's face -26.8 to +10.0 %."""
+    Measured 2026-12-25 (MPS against interFoam, four runs of the same code: the working
+    tree's and two clean checkouts', whose periods differed in the last bits, then the
+    seeded period's): Fx -0.6, -0.9, -0.6, -0.4 %, 1.7-3.3 deg; Mz -2.4, -3.5, -2.6,
+    -2.4 %, 3.9-6.4 deg.  The MPS runs differ by 1.1 % in the loads (interFoam's are
+    identical; docs/findings.md).  5 %: the forced-surge check's; 8 degrees: the 10 it
+    allows each method against linear theory less the 2-5 degrees by which its two
+    methods agreed there.  The gauges are measured, not held: the forced wave is 5.8 mm,
+    1.2 particle spacings, and the four MPS runs read its first harmonic -3.0 / -0.3,
+    -6.5 / +4.8, -10.7 / -18.1 and -5.6 / -11.3 % from interFoam's (left / right); the
+    wall pressures -7.3 to -0.8 %, the plate's face -26.8 to +21.3 %."""
     skip_without_openfoam()
     mps, vof = runs["mps"], runs["vof"]
     failures = []
@@ -125,8 +129,8 @@ def test_mps_and_vof_agree_on_the_damped_loads(runs):
 
 @pytest.mark.xfail(strict=True, reason="measured 2026-12-25: the plate's separated flow damps the response, which "
                    "potential flow cannot: MPS lags linear theory by 8-16 degrees in the gauges, wall pressures, force "
-                   "and moment and by 54 at the plate's face (two more runs, round-off apart: 7.7-13.7 and 14.2, "
-                   "9.2-20.5 and 1.3); "
+                   "and moment and by 54 at the plate's face (two more runs, their periods apart in the last bits: "
+                   "7.7-13.7 and 14.2, 9.2-20.5 and 1.3; the seeded period's: 8.6-17.6 and 63.3); "
                    "interFoam by 6-11 and 20 (the plain tank's forced surge: under 5 degrees)")
 @pytest.mark.parametrize("method", ["mps", "vof"])
 def test_phase_follows_linear_theory(runs, linear, method):
