@@ -69,17 +69,26 @@ def test_mps_steps_repeat_bit_for_bit_in_other_processes():
     assert outs[0][1] == outs[1][1], "the MPS state after 20 steps differs between processes"
 
 
-def test_slosh_run_writes_the_same_files_twice(tmp_path):
-    """The command a user runs: every series it writes, byte for byte."""
+def test_slosh_run_writes_the_same_results_twice(tmp_path):
+    """The command a user runs: every series it writes, byte for byte, and the whole
+    state in its checkpoint (at 0.04 s), bit for bit: the series' nine digits would show
+    a last-bit difference only after about 0.15 s (measured 2026-12-25, before the
+    seeded start: probes apart from the 7th digit at 0.15 s)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    digests = []
+    results = []
     for k in range(2):
         out = tmp_path / f"run{k}"
         done = subprocess.run([sys.executable, "-m", "slosh", "run", "forced-surge-baffle", "--set",
                                "mps.scheme=stabilised", "--set", "run.duration=0.05", "--set",
-                               "run.frame_interval=0", "--out", str(out)],
+                               "run.checkpoint_interval=0.04", "--set", "run.frame_interval=0", "--out", str(out)],
                               capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
         assert done.returncode == 0, done.stderr[-2000:]
-        digests.append({name: hashlib.sha256((out / name).read_bytes()).hexdigest()
-                        for name in ("probes.csv", "gauges.csv", "forces.csv")})
-    assert digests[0] == digests[1]
+        digest = {name: hashlib.sha256((out / name).read_bytes()).hexdigest()
+                  for name in ("probes.csv", "gauges.csv", "forces.csv")}
+        with np.load(out / "checkpoint.npz") as state:
+            assert "position" in state.files, state.files
+            digest.update({key: hashlib.sha256(np.ascontiguousarray(state[key]).tobytes()).hexdigest()
+                           for key in state.files})
+        results.append(digest)
+    differ = sorted(key for key in results[0] if results[0][key] != results[1].get(key))
+    assert not differ, f"differ between the two runs: {differ}"
