@@ -131,7 +131,9 @@ def test_mps_and_vof_agree_on_the_damped_loads(runs):
                    "potential flow cannot: MPS lags linear theory by 8-16 degrees in the gauges, wall pressures, force "
                    "and moment and by 54 at the plate's face (two more runs, their periods apart in the last bits: "
                    "7.7-13.7 and 14.2, 9.2-20.5 and 1.3; the seeded period's: 8.6-17.6 and 63.3); "
-                   "interFoam by 6-11 and 20 (the plain tank's forced surge: under 5 degrees)")
+                   "interFoam by 6-11 and 20 (the plain tank's forced surge: under 5 degrees).  A finite-amplitude "
+                   "damping: interFoam's gauges lag by 10.0, 6.0 and 3.5 degrees at 5, 2.5 and 1.25 mm (about A^0.75; "
+                   "docs/findings.md), so linear theory is the flow's small-amplitude limit")
 @pytest.mark.parametrize("method", ["mps", "vof"])
 def test_phase_follows_linear_theory(runs, linear, method):
     if method == "vof":
