@@ -185,8 +185,10 @@ class LinearTank:
         c = 8 * h / ((m * math.pi) ** 2 * mu)
         return xi * (y - self.yp) - (h - 2 * self.yp) * xi + np.sum(c * ratio * np.cos(mu * y[None, :]), axis=0)
 
-    def eta(self, sol, x: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
-        """Free-surface elevation ``(len(times), len(x))`` at tank-frame ``x`` (and ``z``):
+    def eta(self, sol, x: np.ndarray, z: np.ndarray | None = None, names=None) -> np.ndarray:
+        """Free-surface elevation ``(len(times), len(x))`` at tank-frame ``x`` (and ``z``;
+        ``names``, the gauges', for the finite-element model's refusals: every ``x`` in the
+        rectangle is on its surface):
         the modal sum plus the quasi-static response of the modes beyond ``n_modes``
         (mode-acceleration correction: ``-(1/g) [(s'' + g theta) r_S + theta'' r_R]``,
         ``r_S = xi - sum S_n cos k_n x`` and ``r_R = Psi(x, h) - sum R_n cos k_n x`` the
@@ -202,8 +204,9 @@ class LinearTank:
                                       + s["thdd"][:, None] * r_r[None, :]) / self.g
         return out
 
-    def pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
-        """Linear gauge pressure (Pa) ``(len(times), len(x))``; 0 where dry."""
+    def pressure(self, sol, x: np.ndarray, y: np.ndarray, z: np.ndarray | None = None, names=None) -> np.ndarray:
+        """Linear gauge pressure (Pa) ``(len(times), len(x))``; 0 where dry (``names`` as
+        for :meth:`eta`)."""
         p = self._linear_pressure(sol, x, y, z)
         wet = y[None, :] <= self.h + self.eta(sol, x, z)
         return np.where(wet, p, 0.0)
@@ -217,7 +220,6 @@ class LinearTank:
         both turned from the tank frame into the inertial one by the tank's rotation
         (the weight's tilt in the tank frame then cancels against the rotation to first
         order, as it must for a tilted tank at rest)."""
-        from slosh.motion import TankMotion  # noqa: PLC0415
         case, h = self.case, self.h
         L, W, dim3 = case.tank.length, case.tank.width, case.dimension == 3
         n_points = n_points or (24 if dim3 else 64)
@@ -254,11 +256,19 @@ class LinearTank:
                 M += (p * area[None, :]) @ np.cross(rel, n[None, :])
             else:
                 M[:, 0] += (p * area[None, :]) @ (rel[:, 0] * n[1] - rel[:, 1] * n[0])
-        motion = TankMotion(case)
+        return self._to_inertial(times, F, M)
+
+    def _to_inertial(self, times: np.ndarray, F: np.ndarray, M: np.ndarray) -> np.ndarray:
+        """The columns of ``forces.csv`` from tank-frame force rows ``F`` and moment rows
+        ``M`` at ``times``: both turned by the tank's rotation (a 2D moment, about the
+        normal of the plane, is unchanged)."""
+        from slosh.motion import TankMotion  # noqa: PLC0415
+        F, M = F.copy(), M.copy()
+        motion = TankMotion(self.case)
         for i, t in enumerate(times):
             R = motion.rotation(float(t))
             F[i] = R @ F[i]
-            if dim3:
+            if M.shape[1] == 3:
                 M[i] = R @ M[i]
         return np.column_stack([F, M])
 
@@ -319,12 +329,10 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
     if kind == "closed-form":
         n_modes = 100 if n_modes is None else n_modes
         model = LinearTank(case, n_modes=n_modes, damping=damping)
-        named = {}
     else:
         from reference.section import DEFAULT_MODES, SectionTank  # noqa: PLC0415
         n_modes = DEFAULT_MODES if n_modes is None else n_modes
         model = SectionTank(case, n_modes=n_modes, damping=damping)
-        named = {"gauges": [g.name for g in case.gauges], "probes": [p.name for p in case.probes]}
     interval = case.run.probe_interval or DEFAULT_INTERVAL
     times = np.arange(int(math.floor(case.run.duration / interval + 1e-9)) + 1) * interval
     if substeps is None:
@@ -337,10 +345,11 @@ def run_case(case, out, resume: bool = False, progress=None, **options) -> dict:
 
     def zs(items):
         return np.array([i.z if i.z is not None else zc for i in items]) if dim3 else None
-    extra = (lambda key: {"names": named[key]}) if named else (lambda key: {})
-    eta_g = model.eta(sol, np.array([g.x for g in case.gauges], float), zs(case.gauges), **extra("gauges"))
+    eta_g = model.eta(sol, np.array([g.x for g in case.gauges], float), zs(case.gauges),
+                      names=[g.name for g in case.gauges])
     probe_p = model.pressure(sol, np.array([p.x for p in case.probes], float),
-                             np.array([p.y for p in case.probes], float), zs(case.probes), **extra("probes"))
+                             np.array([p.y for p in case.probes], float), zs(case.probes),
+                             names=[p.name for p in case.probes])
     write_table(out / PROBES, times, {p.name: probe_p[:, i] for i, p in enumerate(case.probes)})
     write_table(out / GAUGES, times, {g.name: np.maximum(case.depth + eta_g[:, i], 0.0)
                                      for i, g in enumerate(case.gauges)})

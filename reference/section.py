@@ -46,7 +46,6 @@ are.  On a rectangle the two models agree (``tests/test_reference_section.py``).
 from __future__ import annotations
 
 import logging
-import math
 
 import numpy as np
 
@@ -194,13 +193,5 @@ class SectionTank(LinearTank):
         ``p n`` over every wetted wall and plate face (finite-element quadrature of the
         section's boundary below ``y = h``), about the pivot, times ``tank.width``, in the
         inertial frame."""
-        from slosh.motion import TankMotion  # noqa: PLC0415
         loads = self._pressure_of(sol, lambda f: self.wall @ f) * self.case.tank.width    # (T, 3)
-        F, Mz = loads[:, :2].copy(), loads[:, 2:]
-        motion = TankMotion(self.case)
-        for i, t in enumerate(times):
-            F[i] = motion.rotation(float(t)) @ F[i]
-        return np.column_stack([F, Mz])
-
-    def natural_periods(self, n: int = 5) -> list[float]:
-        return [float(2 * math.pi / w) for w in self.axes[0]["omega"][:n]]
+        return self._to_inertial(times, loads[:, :2], loads[:, 2:])
