@@ -99,6 +99,12 @@ def check_follows_linear(run, linear, forcing: Forcing) -> None:
         if abs(e["amplitude_error"]) > tol or abs(e["phase_error_deg"]) > LAG_TOLERANCE_DEG:
             failures.append(line)
     assert not failures, failures
-    free = forced_and_free(run.force_t, run.forces["Fx"], T, free_range, window)["free_period_s"]
-    free_linear = forced_and_free(linear.force_t, linear.forces["Fx"], T, free_range, window)["free_period_s"]
-    assert free == pytest.approx(free_linear, rel=FREE_PERIOD_TOLERANCE)
+    check_free_period(run, linear, forcing)
+
+
+def check_free_period(run, linear, forcing: Forcing) -> None:
+    """The free oscillation's period in Fx, fitted beside the forced one, against linear
+    theory's."""
+    def free(r):
+        return forced_and_free(r.force_t, r.forces["Fx"], forcing.period, forcing.free, forcing.window)["free_period_s"]
+    assert free(run) == pytest.approx(free(linear), rel=FREE_PERIOD_TOLERANCE)

@@ -29,6 +29,7 @@ from reference.modes import natural_modes
 from slosh.case import first_natural_period, load_case
 from slosh.results import load_run
 
+from forced_response import run_linear_of
 from optional import openfoam_expected, skip_without_openfoam
 
 CASE = load_case("free-sloshing-baffle")
@@ -50,10 +51,7 @@ def fits(tmp_path_factory):
 
     def mps():
         return sloshing_fit(load_case("free-sloshing-baffle", overrides={"mps.scheme": "stabilised"}))
-    from reference.linear import run_case as run_linear  # noqa: PLC0415
-    linear_out = tmp_path_factory.mktemp("linear")
-    run_linear(CASE, linear_out)
-    linear = load_run(linear_out)
+    linear = run_linear_of(CASE, tmp_path_factory)
     if not openfoam_expected():
         return {"mps": mps(), "vof": None, "linear": linear}
     (vof_run,), mps_fit = run_beside([vof], mps)

@@ -36,10 +36,9 @@ from optional import skip_without_openfoam
 
 CASE = load_case("forced-surge")
 FORCING = Forcing(CASE)
-T = CASE.motion.period
-T1 = T / 1.3
-WINDOW = (T, CASE.run.duration)           # after the one-period ramp
-FREE = (0.9 * T1, 1.1 * T1)
+T, T1 = FORCING.period, FORCING.natural_period
+WINDOW = FORCING.window                   # after the one-period ramp
+FREE = FORCING.free
 MASS = CASE.liquid.density * CASE.tank.length * CASE.depth * CASE.tank.width
 
 

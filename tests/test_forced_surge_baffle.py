@@ -29,7 +29,7 @@ from reference.linear import run_case as run_linear
 from slosh.case import load_case
 from slosh.results import load_run
 
-from forced_response import FREE_PERIOD_TOLERANCE, Forcing, run_linear_of, run_mps_and_vof, series
+from forced_response import Forcing, check_free_period, run_linear_of, run_mps_and_vof, series
 from optional import skip_without_openfoam
 
 CASE = load_case("forced-surge-baffle")
@@ -80,9 +80,7 @@ def check_loads(run, linear):
         e = harmonic_error(run.force_t, run.forces[column], linear.force_t, linear.forces[column],
                            FORCING.period, FORCING.free, FORCING.window)
         assert abs(e["amplitude_error"]) < LOAD_TOLERANCE, (column, e)
-    free = forced_and_free(run.force_t, run.forces["Fx"], FORCING.period, FORCING.free, FORCING.window)
-    free_linear = forced_and_free(linear.force_t, linear.forces["Fx"], FORCING.period, FORCING.free, FORCING.window)
-    assert free["free_period_s"] == pytest.approx(free_linear["free_period_s"], rel=FREE_PERIOD_TOLERANCE)
+    check_free_period(run, linear, FORCING)
 
 
 def test_mps_loads_follow_linear_theory(runs, linear):
